@@ -1,0 +1,1 @@
+"""Control laws, reference trajectories and scoring for the dual-PAM actuator (no rclpy)."""

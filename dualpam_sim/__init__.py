@@ -1,0 +1,1 @@
+"""Physics of the dual-PAM actuator (pure numpy) and the simulated-plant node."""
