@@ -1,0 +1,104 @@
+# dualpam node graph on the simulated plant: the paper's defaults (SPEC section 5).
+# Load with `--ros-args --params-file config/dualpam.yaml`.  Units are in the names.
+# Side B is given side A's (positive) gains: the core mirrors them (SPEC section 3).
+
+/**:
+  ros__parameters:
+    sample_rate_hz: 500.0   # Hz; the adaptive law accumulates per sample
+    atmospheric_pressure_pa: 101325.0   # Pa; FluidPressure = 1000 * P_gauge_kPa + this
+
+/plant:
+  ros__parameters:
+    seed: 0
+    lockstep_retry_s: 0.2
+    lockstep_timeout_s: 2.0
+
+/daq_driver:
+  ros__parameters:
+    backend: sim
+    watchdog_samples: 10   # 20 ms at 500 Hz
+    valve_min_v: 0.0
+    valve_max_v: 10.0
+    vent_v: 0.0   # full exhaust
+    pressure_sensor_min_v: 0.5
+    pressure_sensor_max_v: 5.5
+    angle_min_deg: -120.0
+    angle_max_deg: 120.0
+
+/reference:
+  ros__parameters:
+    kind: sinusoid
+    center_deg: 30.0
+    amplitude_deg: 20.0
+    period_s: 8.0
+    cycles: 7
+    repeats: 1
+    autostart: true
+
+/pam_a/position_loop:
+  ros__parameters:
+    side: a
+    method: pid_af
+    kp0_kpa_per_deg: 0.08
+    ki_kpa_per_deg_s: 2.0e-05
+    kd_kpa_s_per_deg: 0.0
+    kff_kpa_s_per_deg: 0.01
+    m1_kpa_per_deg_s: 0.06
+    b1_deg_per_s: 6.0
+    c1_deg_per_s2: 32000.0
+    m2_kpa_per_deg_s: 0.096
+    b2_deg_per_s: 6.0
+    c2_deg_per_s2: 50000.0
+    theta_range_deg: 60.0
+    mu: 0.6
+    pseudo_diff_tau_s: 0.02
+    p_min_kpa: 0.0
+    p_max_kpa: 500.0
+    p_start_kpa: 0.0
+
+/pam_b/position_loop:
+  ros__parameters:
+    side: b
+    method: pid_af
+    kp0_kpa_per_deg: 0.08
+    ki_kpa_per_deg_s: 2.0e-05
+    kd_kpa_s_per_deg: 0.0
+    kff_kpa_s_per_deg: 0.01
+    m1_kpa_per_deg_s: 0.06
+    b1_deg_per_s: 6.0
+    c1_deg_per_s2: 32000.0
+    m2_kpa_per_deg_s: 0.096
+    b2_deg_per_s: 6.0
+    c2_deg_per_s2: 50000.0
+    theta_range_deg: 60.0
+    mu: 0.6
+    pseudo_diff_tau_s: 0.02
+    p_min_kpa: 0.0
+    p_max_kpa: 500.0
+    p_start_kpa: 0.0
+
+/pam_a/pressure_loop:
+  ros__parameters:
+    side: a
+    p_v_per_kpa: 0.04
+    i_v_per_kpa_s: 2.0e-06
+    d_v_s_per_kpa: 0.0
+    valve_centre_v: 5.0
+    valve_min_v: 0.0
+    valve_max_v: 10.0
+    p_start_kpa: 0.0
+    reference_delay_samples: 1   # pressure loop answers sample k with P_d(k-1)
+    reference_timeout_samples: 5
+
+/pam_b/pressure_loop:
+  ros__parameters:
+    side: b
+    p_v_per_kpa: 0.04
+    i_v_per_kpa_s: 2.0e-06
+    d_v_s_per_kpa: 0.0
+    valve_centre_v: 5.0
+    valve_min_v: 0.0
+    valve_max_v: 10.0
+    p_start_kpa: 0.0
+    reference_delay_samples: 1   # pressure loop answers sample k with P_d(k-1)
+    reference_timeout_samples: 5

@@ -1,0 +1,159 @@
+"""Descriptor-declared, validated ROS parameters that build a core config object.
+
+A node lists its parameters as `ParamSpec` rows and gives two functions: ``build(values)``
+turns a complete ``{name: value}`` dict into the validated (frozen) config object of the core,
+raising ValueError/TypeError with a reason for anything invalid; ``apply(config)`` swaps that
+object into the node.  `ValidatedParameters` then
+
+- declares every spec with a `ParameterDescriptor` (description with unit, FloatingPointRange /
+  IntegerRange, choices in ``additional_constraints``, read-only for hardware limits);
+- accepts an integer for a float parameter, from a params file (`--params-file`) or from the
+  SetParameters service (``ros2 param set node kp 1``): rclpy on its own refuses INTEGER for a
+  DOUBLE parameter, so a pre-set callback (service path) and the declaration (file path) turn
+  it into a float first;
+- validates a whole batch in the on-set callback by building the config from the current values
+  with the batch applied: out of range, NaN/inf, wrong type, a bad choice or an inconsistent
+  combination is refused with the reason, and nothing changes;
+- applies the new config in the post-set callback, so a change takes effect at the next sample
+  (the executor runs parameter services between sample callbacks).
+"""
+import math
+from dataclasses import dataclass
+
+from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
+                                SetParametersResult)
+from rclpy.parameter import Parameter
+
+
+@dataclass(frozen=True)
+class ParamSpec:
+    """One ROS parameter: name, default (its type is the parameter's), description with unit.
+
+    `minimum`/`maximum` give the descriptor's inclusive range (numbers only); `choices` the
+    allowed strings; `read_only` protects hardware limits (settable only at start-up).
+    """
+
+    name: str
+    default: object
+    description: str
+    minimum: object = None
+    maximum: object = None
+    choices: tuple = ()
+    read_only: bool = False
+
+    @property
+    def kind(self):
+        """The Python type of the parameter: bool, int, float or str."""
+        return type(self.default)
+
+    def descriptor(self):
+        """The `ParameterDescriptor` this spec declares."""
+        d = ParameterDescriptor(description=self.description, read_only=self.read_only)
+        lo, hi = self.minimum, self.maximum
+        if self.kind is float and (lo is not None or hi is not None):
+            d.floating_point_range = [FloatingPointRange(
+                from_value=float(-math.inf if lo is None else lo),
+                to_value=float(math.inf if hi is None else hi), step=0.0)]
+        elif self.kind is int and (lo is not None or hi is not None):
+            d.integer_range = [IntegerRange(
+                from_value=int(-2 ** 63 if lo is None else lo),
+                to_value=int(2 ** 63 - 1 if hi is None else hi), step=1)]
+        if self.choices:
+            d.additional_constraints = 'one of: ' + ', '.join(self.choices)
+        return d
+
+    def check(self, value):
+        """Raise ValueError with a reason if `value` is not valid for this spec."""
+        if self.kind is float:
+            if isinstance(value, bool) or not isinstance(value, (int, float)):
+                raise ValueError(f'{self.name} must be a number, got {value!r}')
+            if not math.isfinite(value):
+                raise ValueError(f'{self.name} must be finite, got {value!r}')
+        elif not isinstance(value, self.kind) or (self.kind is int and isinstance(value, bool)):
+            raise ValueError(f'{self.name} must be of type {self.kind.__name__}, got {value!r}')
+        if self.minimum is not None and value < self.minimum:
+            raise ValueError(f'{self.name} must be >= {self.minimum}, got {value!r}')
+        if self.maximum is not None and value > self.maximum:
+            raise ValueError(f'{self.name} must be <= {self.maximum}, got {value!r}')
+        if self.choices and value not in self.choices:
+            raise ValueError(f'{self.name} must be one of {list(self.choices)}, got {value!r}')
+
+
+class ValidatedParameters:
+    """The parameters of one node, declared from `specs`, validated by `build`, applied by `apply`.
+
+    Parameters
+    ----------
+    node : rclpy.node.Node
+    specs : sequence of ParamSpec
+    build : callable
+        ``build(values: dict) -> config``; raises ValueError/TypeError with a reason.
+    apply : callable
+        ``apply(config)``; called once at construction and after every accepted change.
+
+    Raises
+    ------
+    ValueError
+        At construction, if the start-up values (defaults and params file) do not build.
+    """
+
+    def __init__(self, node, specs, build, apply):
+        self._node = node
+        self._specs = {s.name: s for s in specs}
+        self._build = build
+        self._apply = apply
+        # rclpy's table of --params-file / --ros-args -p overrides (no public accessor): used
+        # only to turn an integer given for a float parameter into a float before declaring.
+        overrides = getattr(node, '_parameter_overrides', {})
+        self.values = {}
+        for spec in specs:
+            given = overrides.get(spec.name)
+            value, ignore = spec.default, False
+            if given is not None and spec.kind is float and type(given.value) is int:
+                value, ignore = float(given.value), True
+            param = node.declare_parameter(spec.name, value, spec.descriptor(),
+                                           ignore_override=ignore)
+            spec.check(param.value)
+            self.values[spec.name] = param.value
+        try:
+            self.config = build(dict(self.values))
+        except (TypeError, ValueError) as exc:
+            raise ValueError(f'{node.get_name()}: invalid parameters: {exc}') from exc
+        apply(self.config)
+        node.add_pre_set_parameters_callback(self._pre_set)
+        node.add_on_set_parameters_callback(self._on_set)
+        node.add_post_set_parameters_callback(self._post_set)
+
+    def _pre_set(self, params):
+        out = []
+        for p in params:
+            spec = self._specs.get(p.name)
+            if spec is not None and p.type_ == Parameter.Type.INTEGER and spec.kind is float:
+                p = Parameter(p.name, Parameter.Type.DOUBLE, float(p.value))
+            out.append(p)
+        return out
+
+    def _candidate(self, params):
+        values = dict(self.values)
+        for p in params:
+            if p.name in self._specs:
+                values[p.name] = p.value
+        return values
+
+    def _on_set(self, params):
+        try:
+            for p in params:
+                spec = self._specs.get(p.name)
+                if spec is not None:
+                    spec.check(p.value)
+            self._build(self._candidate(params))
+        except (TypeError, ValueError) as exc:
+            return SetParametersResult(successful=False, reason=str(exc))
+        return SetParametersResult(successful=True)
+
+    def _post_set(self, params):
+        if not any(p.name in self._specs for p in params):
+            return
+        self.values = self._candidate(params)
+        self.config = self._build(dict(self.values))
+        self._apply(self.config)

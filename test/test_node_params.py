@@ -1,0 +1,150 @@
+"""Parameters of the nodes through the real SetParameters service (what `ros2 param set` calls).
+
+Each test runs a node and a client node in an isolated rclpy context on one executor.
+"""
+import math
+
+import pytest
+import rclpy
+from rclpy.parameter import Parameter
+from rclpy.parameter_client import AsyncParameterClient
+
+from dualpam_control.compensator import Method
+from dualpam_control.position_loop_node import PositionLoopNode
+from dualpam_control.pressure_loop_node import PressureLoopNode
+from dualpam_drivers.daq_driver_node import DaqDriverNode
+from dualpam_drivers.ros_runtime import make_executor
+
+
+@pytest.fixture
+def ros():
+    context = rclpy.Context()
+    rclpy.init(context=context)
+    executor = make_executor('events', context)
+    made = []
+
+    class Ros:
+        def add(self, node):
+            made.append(node)
+            executor.add_node(node)
+            return node
+
+        def client(self, target):
+            node = self.add(rclpy.create_node(f'client_{len(made)}', context=context))
+            client = AsyncParameterClient(node, target.get_fully_qualified_name())
+            assert self.wait(lambda: client.services_are_ready())
+            return client
+
+        def wait(self, predicate, timeout_s=10.0):
+            import time
+            end = time.monotonic() + timeout_s
+            while time.monotonic() < end:
+                if predicate():
+                    return True
+                executor.spin_once(timeout_sec=0.02)
+            return predicate()
+
+        def call(self, future):
+            assert self.wait(future.done), 'service call did not complete'
+            return future.result()
+
+    yield Ros(), context
+    for node in made:
+        node.destroy_node()
+    rclpy.try_shutdown(context=context)
+
+
+def _set(ros, client, **values):
+    """Set parameters one by one (SetParameters); returns the list of SetParametersResult."""
+    return ros.call(client.set_parameters(
+        [Parameter(k, value=v) for k, v in values.items()])).results
+
+
+def test_integer_accepted_for_float_and_applied_to_the_core(ros):
+    ros, ctx = ros
+    node = ros.add(PositionLoopNode(context=ctx))
+    client = ros.client(node)
+    before = node.compensator.config
+    (res,) = _set(ros, client, kp0_kpa_per_deg=1)        # an INTEGER on the wire
+    assert res.successful, res.reason
+    param = node.get_parameter('kp0_kpa_per_deg')
+    assert param.type_ == Parameter.Type.DOUBLE and param.value == 1.0
+    assert node.compensator.config.outer.kp0_kpa_per_deg == 1.0
+    assert node.compensator.config is not before
+
+
+@pytest.mark.parametrize('name, value, why', [
+    ('kp0_kpa_per_deg', 1000.0, 'out of range'),            # descriptor range [0, 100]
+    ('kp0_kpa_per_deg', math.nan, ''),                      # NaN
+    ('kp0_kpa_per_deg', 'fast', 'type'),                    # wrong type
+    ('kp0_kpa_per_deg', 0.0, 'must be > 0'),                # in range, refused by the core
+    ('mu', -0.1, 'out of range'),
+    ('method', 'pid_xx', 'must be one of'),
+    ('p_max_kpa', 400.0, 'read-only'),                      # hardware limit
+])
+def test_invalid_value_refused_with_reason_and_nothing_changes(ros, name, value, why):
+    ros, ctx = ros
+    node = ros.add(PositionLoopNode(context=ctx))
+    client = ros.client(node)
+    config, values = node.compensator.config, dict(node.params.values)
+    (res,) = _set(ros, client, **{name: value})
+    assert not res.successful
+    assert why.lower() in res.reason.lower() and res.reason
+    assert node.compensator.config is config
+    assert node.params.values == values
+    assert node.get_parameter('kp0_kpa_per_deg').value == 0.08
+
+
+def test_atomic_batch_with_one_bad_value_changes_nothing(ros):
+    ros, ctx = ros
+    node = ros.add(PositionLoopNode(context=ctx))
+    client = ros.client(node)
+    config = node.compensator.config
+    res = ros.call(client.set_parameters_atomically([
+        Parameter('ki_kpa_per_deg_s', value=1e-3), Parameter('b1_deg_per_s', value=0.0)])).result
+    assert not res.successful and 'b1_deg_per_s' in res.reason
+    assert node.compensator.config is config
+    assert node.get_parameter('ki_kpa_per_deg_s').value == 2.0e-5
+
+
+def test_method_switch_through_the_service(ros):
+    ros, ctx = ros
+    node = ros.add(PositionLoopNode(context=ctx))
+    client = ros.client(node)
+    for method in ('pid', 'pid_ff', 'pid_af'):
+        (res,) = _set(ros, client, method=method)
+        assert res.successful, res.reason
+        assert node.compensator.config.method is Method(method)
+
+
+def test_params_file_integer_for_float_and_side(ros, tmp_path):
+    ros, ctx = ros
+    f = tmp_path / 'p.yaml'
+    f.write_text('/pam_b/position_loop:\n  ros__parameters:\n'
+                 '    side: b\n    kp0_kpa_per_deg: 1\n    p_max_kpa: 400\n')
+    node = ros.add(PositionLoopNode(context=ctx, namespace='/pam_b',
+                                    cli_args=['--ros-args', '--params-file', str(f)]))
+    assert node.get_parameter('kp0_kpa_per_deg').type_ == Parameter.Type.DOUBLE
+    assert node.compensator.config.outer.kp0_kpa_per_deg == 1.0
+    assert node.compensator.limits.p_max_kpa == 400.0
+    assert node.params.config.side == 'b'
+
+
+def test_invalid_start_up_value_is_a_clear_error(ros, tmp_path):
+    ros, ctx = ros
+    f = tmp_path / 'p.yaml'
+    f.write_text('/daq_driver:\n  ros__parameters:\n    vent_v: 11.0\n')
+    with pytest.raises(rclpy.exceptions.ParameterException, match='vent_v'):
+        DaqDriverNode(context=ctx, cli_args=['--ros-args', '--params-file', str(f)])
+
+
+def test_inner_gains_live_and_hardware_limits_read_only(ros):
+    ros, ctx = ros
+    node = ros.add(PressureLoopNode(context=ctx))
+    client = ros.client(node)
+    (ok,) = _set(ros, client, p_v_per_kpa=2)
+    assert ok.successful and node.params.config.gains.p_v_per_kpa == 2.0
+    for name, value in (('valve_max_v', 9.0), ('valve_centre_v', 4.0),
+                        ('reference_delay_samples', 0)):
+        (res,) = _set(ros, client, **{name: value})
+        assert not res.successful and 'read-only' in res.reason

@@ -1,0 +1,102 @@
+"""The package as a ROS install sees it: ament index, `ros2 run` lookup, share/ contents.
+
+`./run test` installs dualpam into the venv before the suite runs; these tests check that
+install the way ros2cli does, independently of setuptools.
+"""
+import ast
+import os
+import pathlib
+import subprocess
+import sys
+import xml.etree.ElementTree as ET
+
+import pytest
+
+ROOT = pathlib.Path(__file__).resolve().parents[1]
+
+
+def _setup_dict(name):
+    """The literal dict assigned to `name` in setup.py, read without running setup()."""
+    tree = ast.parse((ROOT / 'setup.py').read_text())
+    for node in tree.body:
+        if isinstance(node, ast.Assign) and getattr(node.targets[0], 'id', None) == name:
+            return ast.literal_eval(node.value)
+    raise AssertionError(f'{name} not found in setup.py')
+
+
+NODES = _setup_dict('NODES')
+
+
+def ros2_run_executable(package, executable):
+    """ros2cli's lookup (ros2run.api.get_executable_path): <prefix>/lib/<pkg>/<exe>, executable."""
+    from ament_index_python.packages import get_package_prefix
+    path = os.path.join(get_package_prefix(package), 'lib', package, executable)
+    return path if os.path.isfile(path) and os.access(path, os.X_OK) else None
+
+
+@pytest.fixture
+def venv_prefix(monkeypatch):
+    monkeypatch.setenv('AMENT_PREFIX_PATH', sys.prefix)
+    return pathlib.Path(sys.prefix)
+
+
+def test_package_is_in_the_ament_index(venv_prefix):
+    from ament_index_python.packages import get_package_prefix, get_package_share_directory
+    assert pathlib.Path(get_package_prefix('dualpam')) == venv_prefix
+    share = pathlib.Path(get_package_share_directory('dualpam'))
+    assert (share / 'package.xml').read_text() == (ROOT / 'package.xml').read_text()
+    for cfg in (ROOT / 'config').glob('*.yaml'):
+        assert (share / 'config' / cfg.name).is_file()
+
+
+@pytest.mark.parametrize('exe', sorted(NODES))
+def test_ros2_run_finds_every_node_executable(venv_prefix, exe):
+    path = ros2_run_executable('dualpam', exe)
+    assert path is not None, f'ros2 run dualpam {exe} would fail: no executable in lib/dualpam'
+    # The launcher must reach the console script of the same name, which imports the node.
+    target = venv_prefix / 'bin' / exe
+    assert target.is_file() and os.access(target, os.X_OK)
+    module, func = NODES[exe].split(':')
+    assert f'from {module} import {func}' in target.read_text()
+
+
+def test_node_entry_points_are_importable():
+    import importlib
+    for exe, target in NODES.items():
+        module, func = target.split(':')
+        assert callable(getattr(importlib.import_module(module), func)), exe
+
+
+def test_package_xml_is_format_3_ament_python():
+    root = ET.parse(ROOT / 'package.xml').getroot()
+    assert root.get('format') == '3'
+    assert root.findtext('name') == 'dualpam'
+    exec_deps = {e.text for e in root.findall('exec_depend')}
+    assert {'rclpy', 'std_msgs', 'sensor_msgs', 'diagnostic_msgs', 'rcl_interfaces',
+            'std_srvs'} <= exec_deps
+    assert 'python3-pytest' in {e.text for e in root.findall('test_depend')}
+    assert root.find('export/build_type').text == 'ament_python'
+
+
+def test_setup_cfg_sends_scripts_to_lib_dualpam():
+    import configparser
+    cfg = configparser.ConfigParser()
+    cfg.read(ROOT / 'setup.cfg')
+    assert cfg['develop']['script_dir'] == '$base/lib/dualpam'
+    assert cfg['install']['install_scripts'] == '$base/lib/dualpam'
+
+
+def test_dualpam_help_lists_every_subcommand():
+    from dualpam_control.cli import SUBCOMMANDS
+    out = subprocess.run([sys.executable, '-m', 'dualpam_control.cli', '--help'],
+                         capture_output=True, text=True, check=True).stdout
+    for name in SUBCOMMANDS:
+        assert name in out
+
+
+@pytest.mark.parametrize('name', sorted(__import__('dualpam_control.cli').cli.SUBCOMMANDS))
+def test_each_subcommand_has_help(name):
+    out = subprocess.run([sys.executable, '-m', 'dualpam_control.cli', *name.split(), '--help'],
+                         capture_output=True, text=True)
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.startswith(f'usage: dualpam {name}')

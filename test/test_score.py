@@ -1,0 +1,258 @@
+"""`dualpam score`: a recorded run scores as the same data scored in memory."""
+import argparse
+import csv
+import math
+import os
+import threading
+import time
+
+import numpy as np
+import pytest
+import rclpy
+from numpy.testing import assert_allclose
+from rosbags.typesys import Stores, get_typestore
+
+from dualpam_control import scoring
+from dualpam_drivers import score_cli
+from dualpam_drivers.bag_writer import BagWriter
+from dualpam_drivers.recorder_node import RecordOptions, record
+
+TYPESTORE = get_typestore(Stores.ROS2_JAZZY)
+T = 0.002          # sample period, s
+PERIOD = 0.4       # reference period, s: 200 samples
+BASE_NS = 1_700_000_000_000_000_000
+
+
+def synthetic_run(offset_deg=0.5, period=PERIOD, cycles=7):
+    """Sinusoid reference and an angle whose error is offset + a +-1 deg square wave.
+
+    In the central periods the error is offset+1 for half of each period and offset-1 for the
+    other half, so MAE = mean(|offset+1|, |offset-1|), RMSE = sqrt(offset^2 + 1),
+    e_max = offset+1, e_min = offset-1, Var = 1.  Outside them it is 50 deg, which a wrong
+    window would show.
+    """
+    n_per = round(period / T)
+    k = np.arange(cycles * n_per)
+    t = k * T
+    theta_d = 30.0 + 20.0 * np.sin(2 * np.pi * t / period)
+    e = offset_deg + np.where(k % n_per < n_per // 2, 1.0, -1.0)
+    outside = (k < n_per) | (k >= (cycles - 1) * n_per)
+    e = np.where(outside, 50.0, e)
+    kp_amp = 1.0 + 0.5 * (1 + np.sin(2 * np.pi * t / period))
+    return t, theta_d, theta_d - e, kp_amp
+
+
+def _types(name):
+    return TYPESTORE.types[name]
+
+
+def _joint_state(ns, names, values):
+    Header, Time = _types('std_msgs/msg/Header'), _types('builtin_interfaces/msg/Time')
+    sec, nsec = divmod(int(ns), 1_000_000_000)
+    msg = _types('sensor_msgs/msg/JointState')(
+        header=Header(stamp=Time(sec=sec, nanosec=nsec), frame_id=''), name=list(names),
+        position=np.array(values, dtype=float), velocity=np.array([], float),
+        effort=np.array([], float))
+    return TYPESTORE.serialize_cdr(msg, 'sensor_msgs/msg/JointState')
+
+
+def _parameter_event(params):
+    P, PV = _types('rcl_interfaces/msg/Parameter'), _types('rcl_interfaces/msg/ParameterValue')
+    Time = _types('builtin_interfaces/msg/Time')
+
+    def value(v):
+        kw = dict(type=0, bool_value=False, integer_value=0, double_value=0.0, string_value='',
+                  byte_array_value=np.array([], np.uint8), bool_array_value=np.array([], bool),
+                  integer_array_value=np.array([], np.int64),
+                  double_array_value=np.array([], float), string_array_value=[])
+        if isinstance(v, str):
+            kw.update(type=4, string_value=v)
+        elif isinstance(v, int):
+            kw.update(type=2, integer_value=v)
+        else:
+            kw.update(type=3, double_value=float(v))
+        return PV(**kw)
+
+    event = _types('rcl_interfaces/msg/ParameterEvent')(
+        stamp=Time(sec=0, nanosec=0), node='/reference',
+        new_parameters=[P(name=k, value=value(v)) for k, v in params.items()],
+        changed_parameters=[], deleted_parameters=[])
+    return TYPESTORE.serialize_cdr(event, 'rcl_interfaces/msg/ParameterEvent')
+
+
+def write_run_bag(path, run, params=None, drop_reference=False):
+    t, theta_d, theta, kp_amp = run
+    with BagWriter(path) as writer:
+        if params is not None:
+            pe = writer.add_topic('/parameter_events', 'rcl_interfaces/msg/ParameterEvent')
+            writer.write(pe, _parameter_event(params), BASE_NS - 10_000_000)
+        ref = writer.add_topic('/reference', 'sensor_msgs/msg/JointState')
+        ang = writer.add_topic('/joint_states', 'sensor_msgs/msg/JointState')
+        kp = writer.add_topic('/pam_a/kp', 'sensor_msgs/msg/JointState')
+        for k in range(len(t)):
+            stamp = BASE_NS + round(t[k] * 1e9)
+            writer.write(ang, _joint_state(stamp, ['bend'], [math.radians(theta[k])]), stamp)
+            if not drop_reference:
+                writer.write(ref, _joint_state(stamp, ['bend'], [math.radians(theta_d[k])]),
+                             stamp + 100_000)
+            writer.write(kp, _joint_state(stamp, ['kp_pa_per_rad', 'kp_amplification'],
+                                          [4583.66 * kp_amp[k], kp_amp[k]]), stamp + 200_000)
+    return path
+
+
+def in_memory(run, period=PERIOD):
+    t, theta_d, theta, _ = run
+    return scoring.score(theta_d, theta, scoring.central_periods_mask(t, period))
+
+
+def assert_same_metrics(a, b):
+    """Equal up to the rad <-> deg round trip of the wire (a few ulp)."""
+    assert_allclose([a.as_dict()[f] for f in score_cli.METRIC_FIELDS],
+                    [b.as_dict()[f] for f in score_cli.METRIC_FIELDS], rtol=1e-12, atol=1e-12)
+
+
+def test_bag_score_equals_in_memory_score_and_hand_values(tmp_path):
+    run = synthetic_run(offset_deg=0.5)
+    bag = write_run_bag(str(tmp_path / 'run'), run)
+    runs, mean, description = score_cli.score_bags([bag], period_s=PERIOD)
+    got = runs[0].metrics.as_dict()
+    assert_same_metrics(runs[0].metrics, in_memory(run))
+    # Hand-computed: error 1.5 or -0.5 deg, half of the samples each.
+    assert_allclose([got[f] for f in score_cli.METRIC_FIELDS],
+                    [1.0, math.sqrt(1.25), 1.5, -0.5, 1.0], rtol=1e-9)
+    assert runs[0].mask.sum() == 5 * 200
+    assert runs[0].kp_amplification_max == pytest.approx(2.0, abs=1e-3)
+    assert description == 'periods 2-6 of 7 x 0.4 s'
+
+
+def test_period_from_recorded_parameter_events(tmp_path):
+    run = synthetic_run()
+    bag = write_run_bag(str(tmp_path / 'run'), run,
+                        params={'kind': 'sinusoid', 'period_s': PERIOD, 'cycles': 7})
+    runs, _, description = score_cli.score_bags([bag])
+    assert description == 'periods 2-6 of 7 x 0.4 s'
+    assert_same_metrics(runs[0].metrics, in_memory(run))
+
+
+def test_repeats_give_mean_table_and_plots(tmp_path, capsys):
+    offsets = (0.0, 0.5, 2.0)
+    bags = [write_run_bag(str(tmp_path / f'run{i}'), synthetic_run(offset_deg=o))
+            for i, o in enumerate(offsets)]
+    out = tmp_path / 'out'
+    args = _parse(['score', *bags, '--out', str(out), '--period-s', str(PERIOD)])
+    assert score_cli.run(args) == 0
+    with open(out / 'score.csv', encoding='utf-8') as f:
+        rows = list(csv.DictReader(f))
+    assert [r['bag'] for r in rows] == [*bags, 'mean']
+    per_run_rmse = [math.sqrt(o ** 2 + 1) for o in offsets]
+    assert [float(r['rmse_deg']) for r in rows[:3]] == pytest.approx(per_run_rmse, rel=1e-5)
+    assert float(rows[3]['rmse_deg']) == pytest.approx(np.mean(per_run_rmse), rel=1e-5)
+    assert float(rows[3]['e_max_deg']) == pytest.approx(np.mean([o + 1 for o in offsets]))
+    table = (out / 'score.md').read_text()
+    assert '| mean |' in table and 'MAE (deg)' in table
+    for png in ('score_tracking.png', 'score_error.png', 'score_gain.png'):
+        assert (out / png).read_bytes()[:8] == b'\x89PNG\r\n\x1a\n'
+    assert 'scored 3 run(s)' in capsys.readouterr().out
+
+
+def _parse(argv):
+    parser = argparse.ArgumentParser()
+    score_cli.add_arguments(parser)
+    return parser.parse_args(argv[1:])
+
+
+def _one_error_line(capsys, argv):
+    assert score_cli.run(_parse(argv)) == 2
+    captured = capsys.readouterr()
+    lines = captured.err.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith('dualpam score: error: '), captured.err
+    assert 'Traceback' not in captured.err
+    return lines[0]
+
+
+def test_bad_bags_give_one_error_line(tmp_path, capsys):
+    out = str(tmp_path / 'out')
+    good = write_run_bag(str(tmp_path / 'good'), synthetic_run())
+    # truncated
+    truncated = str(tmp_path / 'cut')
+    write_run_bag(truncated, synthetic_run())
+    mcap_path = os.path.join(truncated, 'cut_0.mcap')
+    os.truncate(mcap_path, os.path.getsize(mcap_path) - 100)
+    assert 'truncated' in _one_error_line(capsys, ['score', truncated, '--out', out,
+                                                   '--period-s', '0.4'])
+    # garbage in place of the MCAP file
+    garbage = tmp_path / 'garbage'
+    garbage.mkdir()
+    (garbage / 'garbage_0.mcap').write_bytes(b'\x89MCAP0\r\n' + os.urandom(500) + b'\x89MCAP0\r\n')
+    assert 'not a readable MCAP' in _one_error_line(capsys, ['score', str(garbage), '--out', out])
+    # a foreign (sqlite3) bag
+    foreign = tmp_path / 'foreign'
+    foreign.mkdir()
+    (foreign / 'metadata.yaml').write_text(
+        'rosbag2_bagfile_information:\n  version: 5\n  storage_identifier: sqlite3\n'
+        '  relative_file_paths: [foreign_0.db3]\n')
+    assert "storage 'sqlite3'" in _one_error_line(capsys, ['score', str(foreign), '--out', out])
+    # an MCAP that is not a bag of this graph
+    other = write_run_bag(str(tmp_path / 'noref'), synthetic_run(), drop_reference=True)
+    assert "no message on '/reference'" in _one_error_line(
+        capsys, ['score', other, '--out', out, '--period-s', '0.4'])
+    # no period known
+    assert 'no reference period' in _one_error_line(capsys, ['score', good, '--out', out])
+    # a run shorter than the periods asked for
+    assert 'shorter than' in _one_error_line(
+        capsys, ['score', good, '--out', out, '--period-s', '0.5'])
+    assert not os.path.exists(os.path.join(out, 'score.csv'))
+
+
+def test_live_recorded_run_scores_as_in_memory(tmp_path):
+    """Publish a run through DDS, record it with the recorder, score the bag."""
+    from sensor_msgs.msg import JointState
+
+    period = 0.2
+    run = synthetic_run(offset_deg=-0.3, period=period)
+    t, theta_d, theta, kp_amp = run
+    ctx = rclpy.Context()
+    rclpy.init(context=ctx)
+    node = rclpy.create_node('score_pub', context=ctx)
+    topics = ('/reference', '/joint_states', '/pam_a/kp')
+    pubs = {name: node.create_publisher(JointState, f'/score_live{name}', 10) for name in topics}
+    done = threading.Event()
+
+    def msg(stamp, names, values):
+        m = JointState()
+        m.header.stamp.sec, m.header.stamp.nanosec = divmod(stamp, 1_000_000_000)
+        m.name, m.position = list(names), [float(v) for v in values]
+        return m
+
+    def publish():
+        deadline = time.monotonic() + 10
+        while any(p.get_subscription_count() == 0 for p in pubs.values()):
+            assert time.monotonic() < deadline
+            time.sleep(0.02)
+        for k in range(len(t)):
+            stamp = BASE_NS + round(t[k] * 1e9)
+            pubs['/joint_states'].publish(msg(stamp, ['bend'], [math.radians(theta[k])]))
+            pubs['/reference'].publish(msg(stamp, ['bend'], [math.radians(theta_d[k])]))
+            pubs['/pam_a/kp'].publish(msg(stamp, ['kp_pa_per_rad', 'kp_amplification'],
+                                          [1.0, kp_amp[k]]))
+            time.sleep(0.0005)
+        time.sleep(0.3)
+        done.set()
+
+    thread = threading.Thread(target=publish)
+    thread.start()
+    try:
+        bag = record(RecordOptions(output=str(tmp_path / 'live'), regex='^/score_live/',
+                                   discovery_period_s=0.05, duration_s=30.0),
+                     context=ctx, should_stop=done.is_set)
+    finally:
+        thread.join()
+        node.destroy_node()
+        rclpy.try_shutdown(context=ctx)
+    runs, _, _ = score_cli.score_bags([bag], period_s=period,
+                                      reference_topic='/score_live/reference',
+                                      angle_topic='/score_live/joint_states',
+                                      gain_topic='/score_live/pam_a/kp')
+    assert len(runs[0].series.t_s) == len(t)
+    assert_same_metrics(runs[0].metrics, in_memory(run, period))
+    assert_allclose(runs[0].series.kp_amplification, kp_amp)

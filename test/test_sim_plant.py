@@ -1,0 +1,168 @@
+"""The simulated plant as a whole: rest state, seeding, stability, mass balance, statics."""
+import math
+from dataclasses import replace
+
+import numpy as np
+import pytest
+from numpy.testing import assert_allclose
+
+from dualpam_drivers import analog_scaling as sc
+from dualpam_sim import chamber, mckibben
+from dualpam_sim.params import PlantParams
+from dualpam_sim.plant import Plant, step, vented_state
+
+P = PlantParams()
+STEPS_PER_S = int(round(1 / P.sample_period_s))
+
+
+def hold(plant, volts, seconds):
+    ai = None
+    for _ in range(int(round(seconds * STEPS_PER_S))):
+        ai = plant.step(volts)
+    return ai
+
+
+def test_vented_plate_rests_straight_and_returns_there():
+    plant = Plant(n=3, seed=1)
+    hold(plant, [0.0, 0.0], 1.0)
+    assert_allclose(plant.state.angle_deg, 0.0, atol=1e-9)
+    assert_allclose(plant.state.p_gauge_kpa(P.p_atm_pa), 0.0, atol=1e-6)
+    hold(plant, [10.0, 0.0], 0.5)                      # inflate A: bends toward A
+    assert np.all(plant.state.angle_deg > 20.0)
+    hold(plant, [0.0, 0.0], 3.0)                       # vent both: friction lets go, plate straight
+    assert_allclose(plant.state.angle_deg, 0.0, atol=0.05)
+
+
+def test_antagonism_b_bends_the_other_way():
+    plant = Plant(n=1)
+    hold(plant, [0.0, 10.0], 0.5)
+    assert plant.state.angle_deg[0] < -20.0
+
+
+def test_same_seed_same_trajectory_other_seed_differs_a_little():
+    commands = np.where(np.arange(600)[:, None] % 200 < 100, [7.0, 3.0], [3.0, 7.0])
+
+    def run(seed):
+        plant = Plant(n=2, seed=seed)
+        return np.array([plant.step(c) for c in commands]), plant.state.angle_deg
+
+    ai_1, angle_1 = run(5)
+    ai_2, angle_2 = run(5)
+    ai_3, angle_3 = run(6)
+    assert np.array_equal(ai_1, ai_2) and np.array_equal(angle_1, angle_2)
+    assert not np.array_equal(ai_1, ai_3)
+    assert not np.array_equal(ai_1[:, 0], ai_1[:, 1])  # runs of one batch differ too
+    # ...but only by noise and a few per cent of plant variation.
+    assert np.max(np.abs(angle_1 - angle_3)) < 3.0
+    plant = Plant(n=2, seed=9)
+    plant.step([5.0, 5.0])
+    plant.reset(5)                                     # reset re-seeds: same as a fresh plant
+    again = np.array([plant.step(c) for c in commands])
+    assert np.array_equal(again, ai_1)
+
+
+def test_ai_volts_are_quantised_readings_of_the_true_state():
+    plant = Plant(n=4, seed=2)
+    hold(plant, [6.0, 4.0], 0.3)
+    ai = plant.step([6.0, 4.0])
+    assert ai.shape == (4, 3)
+    codes = (ai - sc.AI_MIN_V) / sc.AI_LSB_V
+    assert_allclose(codes, np.round(codes), atol=1e-6)
+    angle = sc.volts_to_angle_deg(ai[:, 0])
+    p = sc.volts_to_pressure_kpa(ai[:, 1:])
+    assert_allclose(angle, plant.state.angle_deg, atol=5 * P.angle_noise_deg + 0.01)
+    assert_allclose(p, plant.state.p_gauge_kpa(P.p_atm_pa), atol=5e-3 * P.pressure_noise_pa + 0.1)
+
+
+def test_bad_commands_are_refused():
+    plant = Plant(n=2)
+    with pytest.raises(ValueError, match='finite'):
+        plant.step([[5.0, np.nan], [5.0, 5.0]])
+    with pytest.raises(ValueError):
+        plant.step(np.zeros((3, 2)))
+    with pytest.raises(ValueError, match='n must'):
+        Plant(n=0)
+
+
+def test_stable_and_bounded_at_every_valve_command():
+    grid = np.linspace(0.0, 10.0, 21)
+    ua, ub = np.meshgrid(grid, grid)
+    u = np.stack([ua.ravel(), ub.ravel()], axis=1)
+    plant = Plant(replace(P, leakage_fraction=0.0), n=len(u))   # no slow drift at the centre
+    theta_hist = []
+    for k in range(int(3.0 * STEPS_PER_S)):
+        plant.step(u)
+        if k % 50 == 0:
+            theta_hist.append(plant.state.angle_deg)
+    s = plant.state
+    p_supply = P.p_atm_pa + P.p_supply_gauge_pa
+    assert np.all(np.isfinite(s.p_pa)) and np.all(np.isfinite(s.theta_rad))
+    assert np.all(s.p_pa > 0.9 * P.p_atm_pa) and np.all(s.p_pa < 1.01 * p_supply)
+    assert np.all(np.abs(s.angle_deg) < 120.0)
+    assert np.all(np.abs(np.rad2deg(s.omega_rad_s)) < 1.0)       # settled, no limit cycle
+    # Fully open: the pressure goes to the port it is open to.
+    full = (u[:, 0] == 10.0) & (u[:, 1] == 0.0)
+    assert_allclose(s.p_pa[full, 0], p_supply, rtol=2e-3)
+    assert_allclose(s.p_pa[full, 1], P.p_atm_pa, rtol=2e-3)
+
+
+def test_substeps_converge():
+    commands = np.repeat([[8.0, 2.0], [2.0, 8.0], [5.5, 4.5]], 250, axis=0)
+    finals = []
+    for substeps in (2, 8):
+        plant = Plant(replace(P, substeps=substeps, angle_noise_deg=0.0, pressure_noise_pa=0.0))
+        angles = []
+        for c in commands:
+            plant.step(c)
+            angles.append(plant.state.angle_deg[0])
+        finals.append(np.array(angles))
+    assert np.max(np.abs(finals[0] - finals[1])) < 0.5
+
+
+def test_mass_balance_closed_chamber_and_thermal_equilibrium():
+    """Integrated valve mass flow == chamber mass, and p V = m R T once the air has cooled.
+
+    With no leakage, A is charged, then closed while B bends the plate: A's mass must not
+    change although its volume and pressure do, and after the heat exchange has settled the
+    pressure must equal the ideal-gas pressure of that mass in that volume.
+    """
+    params = replace(P, leakage_fraction=0.0)
+    plant = Plant(params)
+    m0 = plant.state.mass_kg.copy()
+    hold(plant, [7.0, 0.0], 0.3)
+    hold(plant, [5.0, 0.0], 0.05)                      # spool centred: A sealed
+    m_charged = plant.state.mass_kg[0, 0]
+    assert m_charged > 2 * m0[0, 0]
+    hold(plant, [5.0, 8.0], 0.1)                       # A closed, B inflates and bends back
+    hold(plant, [5.0, 5.0], 8.0)                       # both closed: let the air cool
+    s = plant.state
+    assert s.mass_kg[0, 0] == pytest.approx(m_charged, rel=1e-12)
+    eps = params.lever_arm_m * s.theta_rad[0] / params.muscle_length_m
+    volume = params.dead_volume_m3 + mckibben.volume_m3(np.array([eps, -eps]), params)
+    m_from_p = chamber.mass_at_rest(s.p_pa[0], volume, params)
+    assert_allclose(m_from_p, s.mass_kg[0], rtol=2e-3)
+
+
+def test_static_angle_matches_force_balance_without_friction():
+    params = replace(P, friction_slip_n_per_pa=(0.0, 0.0, 0.0), angle_noise_deg=0.0)
+    plant = Plant(params)
+    hold(plant, [10.0, 0.0], 2.0)
+    p_gauge = plant.state.p_pa[0, 0] - params.p_atm_pa
+    lo, hi = 0.0, 2.0                                 # bisection on r F(p, r th / L) = k th
+    for _ in range(60):
+        mid = 0.5 * (lo + hi)
+        torque = (params.lever_arm_m * mckibben.force_n(p_gauge, params.lever_arm_m * mid / params.muscle_length_m, params)
+                  - params.plate_stiffness_nm_per_rad * plant.state.stiffness_scale[0] * mid)
+        lo, hi = (mid, hi) if torque > 0 else (lo, mid)
+    assert plant.state.angle_deg[0] == pytest.approx(math.degrees(lo), abs=0.05)
+
+
+def test_pure_step_matches_class_and_leaves_input_state_alone():
+    rng = np.random.default_rng(3)
+    state = vented_state(P, 2, rng)
+    before = state.p_pa.copy()
+    noise = np.zeros((2, 3))
+    new, ai = step(state, np.array([[9.0, 1.0], [1.0, 9.0]]), P, noise)
+    assert np.array_equal(state.p_pa, before)
+    assert new.p_pa[0, 0] > before[0, 0] and new.p_pa[1, 1] > before[1, 1]
+    assert ai.shape == (2, 3)
