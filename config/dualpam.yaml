@@ -53,7 +53,7 @@
     mu: 0.6
     pseudo_diff_tau_s: 0.02
     p_min_kpa: 0.0
-    p_max_kpa: 500.0
+    p_max_kpa: 700.0
     p_start_kpa: 0.0
 
 /pam_b/position_loop:
@@ -74,7 +74,7 @@
     mu: 0.6
     pseudo_diff_tau_s: 0.02
     p_min_kpa: 0.0
-    p_max_kpa: 500.0
+    p_max_kpa: 700.0
     p_start_kpa: 0.0
 
 /pam_a/pressure_loop:

@@ -78,6 +78,8 @@ class AdaptiveGain:
     def __init__(self, kp0_kpa_per_deg, params=None, shape=()):
         self.shape = tuple(shape)
         self.params = AdaptiveGainParams() if params is None else params
+        if not isinstance(self.params, AdaptiveGainParams):
+            raise TypeError(f'params must be an AdaptiveGainParams, got {type(params).__name__}')
         self.kp0 = check_number('AdaptiveGain', 'kp0_kpa_per_deg', kp0_kpa_per_deg, 'kPa/deg',
                                 above=0.0)
         self.kp = np.full(self.shape, self.kp0)

@@ -13,13 +13,15 @@ d1 the first pseudo-differential of theta_d [deg/s], and the side sign s = +1 fo
 inversely).  Each term is added to P_d once per sample, so at 500 Hz K_P = 0.08 kPa/deg turns a
 1 deg error into 40 kPa/s, and K_ff = 0.01 kPa*s/deg at 15.7 deg/s into ~78 kPa/s.  T is the
 nominal sample period (the law is per sample, like the paper's), not the measured interval.
+The D term is 0 on the first sample after a reset (no previous error).
 
 Anti-windup.  The accumulator itself is clamped every sample, so P_d never runs past a limit and
 leaves it as soon as the increment turns.  The error sum S uses conditional integration: when
 the unclamped P_d would be beyond a limit and this sample's e would push the integral
 contribution further out (sign(s * K_I * e) pointing out of the range), e is not added to S.
 
-Arrays: the state has shape `shape + (2,)`, the trailing axis being (A, B); per-step inputs
+Arrays: P_d, S and the increments are exposed with shape `shape + (2,)`, the trailing axis
+being (A, B) (kept side-first internally so the side sign broadcasts cheaply); per-step inputs
 have the batch shape `shape` (or broadcast to it).
 """
 import math
@@ -30,7 +32,7 @@ import numpy as np
 from . import rig_defaults
 from .pid import check_number
 
-#: Side signs along the trailing axis: A = +1, B = -1.
+#: Side signs in (A, B) order: A = +1, B = -1.
 SIDE_SIGN = np.array([1.0, -1.0])
 
 
@@ -135,18 +137,22 @@ class OuterLoop:
 
     @property
     def p_ref(self):
+        """P_d, kPa gauge."""
         return self._p.transpose(self._to_public).copy()
 
     @property
     def error_sum(self):
+        """S, deg."""
         return self._s.transpose(self._to_public).copy()
 
     @property
     def dp_fb(self):
+        """This sample's feedback increment, kPa."""
         return self._dp_fb.transpose(self._to_public).copy()
 
     @property
     def dp_ff(self):
+        """This sample's feedforward increment, kPa."""
         return self._dp_ff.transpose(self._to_public).copy()
 
     def reset(self, p_start_kpa=None):

@@ -146,6 +146,11 @@ class PositionLoopNode(Node):
         """The core `Compensator` (read access for tests and diagnostics)."""
         return self._comp
 
+    @property
+    def last_answered_ns(self):
+        """Stamp of the newest sample this loop answered, ns (-1 before the first)."""
+        return self._last
+
     def _on_angle(self, msg):
         self._t_input = CycleMonitor.begin()
         self._angle = (wire.stamp_ns(msg.header), wire.rad_to_deg(wire.first_position(msg)))
@@ -188,7 +193,8 @@ class PositionLoopNode(Node):
 
     def _publish(self, msgs):
         self._pub_pd.publish(msgs[0])
-        self._pub_kp.publish(msgs[1])
+        if self._pub_kp.get_subscription_count():    # telemetry: only when someone listens
+            self._pub_kp.publish(msgs[1])
 
 
 def main(args=None):

@@ -91,18 +91,22 @@ class PressureLoop:
 
     @property
     def p_term_v(self):
+        """Last valid P term, V (relative to the centre)."""
         return self._pid.p_term.copy()
 
     @property
     def i_term_v(self):
+        """Last valid I term, V (relative to the centre)."""
         return self._pid.i_term.copy()
 
     @property
     def d_term_v(self):
+        """Last valid D term, V."""
         return self._pid.d_term.copy()
 
     @property
     def fault(self):
+        """True where the last sample was rejected (centre voltage commanded)."""
         return self._pid.fault.copy()
 
     def reset(self):

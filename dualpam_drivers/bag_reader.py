@@ -53,12 +53,14 @@ class BagTopic:
 
 @dataclasses.dataclass(frozen=True)
 class RawMessage:
-    """One recorded message: topic, receive (log) time and publish time in ns, CDR bytes."""
+    """One recorded message: topic, receive (log) and publish time in ns, CDR bytes, and the
+    publisher's sequence number (modulo 2**32; 0 if the middleware gave none)."""
 
     topic: str
     log_time_ns: int
     publish_time_ns: int
     data: bytes
+    sequence: int = 0
 
 
 def _locate(path):
@@ -217,7 +219,7 @@ class Bag:
             for _, channel, message in self._reader.iter_messages(
                     topics=topics, starting_at=start_ns, ending_before=end_ns, log_time_order=True):
                 yield RawMessage(channel.topic, message.log_time, message.publish_time,
-                                 message.data)
+                                 message.data, message.sequence)
         except _ERRORS as exc:
             raise BagError(self._describe(exc)) from None
 
@@ -290,7 +292,8 @@ def recover_bag(path):
     """Rebuild a bag's MCAP summary and ``metadata.yaml`` from its readable records.
 
     Every message before the first damaged record is kept (for a file cut short: every
-    complete chunk).  The damaged file stays beside the new one as ``<name>.mcap.damaged``.
+    complete chunk).  The damaged file stays beside the new one as ``<name>.mcap.damaged``
+    (``.damaged.1``, ... if that exists).
 
     Parameters
     ----------
@@ -321,9 +324,9 @@ def recover_bag(path):
                     schemas[record.id] = record
                 elif isinstance(record, Channel) and record.schema_id in schemas:
                     schema = schemas[record.schema_id]
+                    offered = _parse_qos(record.metadata.get('offered_qos_profiles'))
                     ids[record.id] = writer.add_topic(
-                        record.topic, schema.name,
-                        offered_qos_profiles=_parse_qos(record.metadata.get('offered_qos_profiles')),
+                        record.topic, schema.name, offered_qos_profiles=offered,
                         type_description_hash=record.metadata.get('topic_type_hash', ''),
                         definition=schema.data.decode())
                 elif isinstance(record, Message) and record.channel_id in ids:
@@ -336,7 +339,10 @@ def recover_bag(path):
                         writer.custom_data = dict((info or {}).get('custom_data') or {})
                     except (yaml.YAMLError, AttributeError, TypeError, ValueError):
                         pass
-        os.replace(mcap_path, mcap_path + '.damaged')
+        backup, n = mcap_path + '.damaged', 1
+        while os.path.exists(backup):   # never overwrite an earlier original
+            backup, n = f'{mcap_path}.damaged.{n}', n + 1
+        os.replace(mcap_path, backup)
         os.replace(os.path.join(writer.path, file_name), mcap_path)
         os.replace(os.path.join(writer.path, 'metadata.yaml'), os.path.join(path, 'metadata.yaml'))
     finally:

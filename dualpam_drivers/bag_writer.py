@@ -36,6 +36,7 @@ METADATA_VERSION = 9
 # Message record header: opcode, record length, channel id, sequence, log time, publish time.
 _MESSAGE_HEADER = struct.Struct('<BQHIQQ')
 _MESSAGE_FIXED = 2 + 4 + 8 + 8
+_DUMPER = getattr(yaml, 'CSafeDumper', yaml.SafeDumper)  # libyaml when available: 10x faster
 INFINITE_DURATION = {'sec': 9223372036, 'nsec': 854775807}  # RMW_DURATION_INFINITE
 
 
@@ -87,8 +88,8 @@ def dump_qos_profiles(profiles):
     """QoS profiles as the YAML string rosbag2 puts in a channel's ``offered_qos_profiles``."""
     if not profiles:
         return '[]'
-    return yaml.safe_dump([dict(p) for p in profiles], sort_keys=False,
-                          default_flow_style=False).rstrip('\n')
+    return yaml.dump([dict(p) for p in profiles], Dumper=_DUMPER, sort_keys=False,
+                     default_flow_style=False).rstrip('\n')
 
 
 def _encode(*records):
@@ -262,7 +263,8 @@ class BagWriter:
         if entries is None:
             entries = self._chunk_index[channel_id] = []
         entries += (log_time_ns, offset)
-        if len(chunk) >= self._chunk_size or self._clock() - self._chunk_opened >= self._flush_period_s:
+        if (len(chunk) >= self._chunk_size
+                or self._clock() - self._chunk_opened >= self._flush_period_s):
             self.flush()
 
     def poll(self):
@@ -272,10 +274,14 @@ class BagWriter:
             return True
         return False
 
-    def flush(self):
-        """Write the open chunk (and any new topics) to the file and refresh metadata.yaml."""
+    def flush(self, force=False):
+        """Write the open chunk (and any new topics) to the file and refresh metadata.yaml.
+
+        Without anything new it does nothing, unless ``force`` (then the tail and
+        metadata.yaml are rewritten, e.g. after ``custom_data`` changed).
+        """
         self._check_open()
-        if not self._chunk and not self._pending_records:
+        if not self._chunk and not self._pending_records and not force:
             return
         out = bytearray(b''.join(self._pending_records))
         self._pending_records = []
@@ -350,7 +356,7 @@ class BagWriter:
     def _write_tail(self, prefix=b''):
         """Write ``prefix`` at the data end, then rosbag2 record, summary and footer."""
         info = self.metadata()
-        meta_text = yaml.safe_dump(info, sort_keys=False, default_flow_style=False)
+        meta_text = yaml.dump(info, Dumper=_DUMPER, sort_keys=False, default_flow_style=False)
         metadata_offset = self._data_end
         meta_record = _encode(Metadata(name='rosbag2', metadata={'serialized_metadata': meta_text}))
         data_end = _encode(DataEnd(data_section_crc=0))
@@ -397,8 +403,8 @@ class BagWriter:
         final = os.path.join(self.path, 'metadata.yaml')
         tmp = final + '.tmp'
         with open(tmp, 'w', encoding='utf-8') as f:
-            yaml.safe_dump({'rosbag2_bagfile_information': info}, f, sort_keys=False,
-                           default_flow_style=False)
+            yaml.dump({'rosbag2_bagfile_information': info}, f, Dumper=_DUMPER, sort_keys=False,
+                      default_flow_style=False)
         os.replace(tmp, final)
 
     # ------------------------------------------------------------------ closing
@@ -416,7 +422,7 @@ class BagWriter:
         if self._closed:
             return
         try:
-            self.flush()
+            self.flush(force=True)
             os.fsync(self._fd)
         finally:
             os.close(self._fd)

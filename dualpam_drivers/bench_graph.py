@@ -45,6 +45,9 @@ def add_arguments(parser):
                         help='length of each sweep run, s')
     parser.add_argument('--lockstep-duration', type=float, default=10.0, metavar='S',
                         help='simulated seconds of each lockstep run, s')
+    parser.add_argument('--rt-priority', type=int, default=0, metavar='N',
+                        help='SCHED_FIFO priority of plant, driver and pressure loops in the '
+                             'separate-process runs (0: normal scheduling)')
 
 
 def proc_usage(pid):
@@ -96,11 +99,12 @@ class DiagnosticsProbe:
         rclpy.try_shutdown(context=self.context)
 
 
-def _options(rate, seconds, warmup, lockstep=False):
+def _options(rate, seconds, warmup, lockstep=False, rt_priority=0):
     """Real time: the plant runs until stopped; lockstep: `seconds` of simulated time."""
     skip = 0 if lockstep else int(warmup * rate)
     return GraphOptions(lockstep=lockstep, duration_s=seconds if lockstep else 0.0,
-                        sample_rate_hz=rate, overrides=(('statistics_skip_samples', skip),))
+                        sample_rate_hz=rate, overrides=(('statistics_skip_samples', skip),),
+                        rt_priority=rt_priority)
 
 
 def _driver_result(probe):
@@ -138,10 +142,10 @@ def _measure(probe, rate, seconds, warmup, alive, pids):
     return wall, {n: ((end[n][0] - start[n][0]) / wall, end[n][1], end[n][2]) for n in end}
 
 
-def run_separate(probe, rate, seconds, warmup, lockstep=False):
+def run_separate(probe, rate, seconds, warmup, lockstep=False, rt_priority=0):
     """One run of the graph, one process per node; returns a result dict."""
     probe.reset()
-    opts = _options(rate, seconds, warmup, lockstep)
+    opts = _options(rate, seconds, warmup, lockstep, rt_priority)
     with ProcessGraph(opts, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL) as graph:
         plant = graph.procs['plant']
         if lockstep:
@@ -156,7 +160,7 @@ def run_separate(probe, rate, seconds, warmup, lockstep=False):
             'usage': usage}
 
 
-def run_single(probe, rate, seconds, warmup, lockstep=False):
+def run_single(probe, rate, seconds, warmup, lockstep=False, rt_priority=0):
     """One run of the whole graph in one subprocess (``dualpam sim --single-process``)."""
     import tempfile
     from dualpam_sim.bringup import default_params_file
@@ -166,7 +170,8 @@ def run_single(probe, rate, seconds, warmup, lockstep=False):
         f.write('/daq_driver:\n  ros__parameters:\n'
                 f'    statistics_skip_samples: {dict(opts.overrides)["statistics_skip_samples"]}\n')
         extra = f.name
-    cmd = [sys.executable, '-m', 'dualpam_control.cli', 'sim', '--single-process',
+    cmd = ['chrt', '--fifo', str(rt_priority)] if rt_priority else []
+    cmd += [sys.executable, '-m', 'dualpam_control.cli', 'sim', '--single-process',
            '--duration', str(opts.duration_s), '--rate', str(rate),
            '--params-file', default_params_file(), '--params-file', extra]
     if lockstep:
@@ -213,7 +218,10 @@ def run(args):
     probe = DiagnosticsProbe()
     try:
         print(f'# dualpam bench graph: {args.rate:g} Hz, {args.duration:g} s, separate processes')
-        main = run_separate(probe, args.rate, args.duration, args.warmup)
+        rt = args.rt_priority
+        if rt:
+            print(f'# plant, driver, pressure loops at SCHED_FIFO priority {rt}')
+        main = run_separate(probe, args.rate, args.duration, args.warmup, rt_priority=rt)
         print(_fmt_driver(main['driver']), '| goals:', 'met' if meets_goals(main) else 'NOT met')
         print('node                    CPU % of a core   RSS MB   peak RSS MB')
         for name, (cpu, rss, peak) in sorted(main['usage'].items()):
@@ -223,7 +231,7 @@ def run(args):
         for mode, fn in (('separate processes', run_separate), ('single process', run_single)):
             best = None
             for rate in rates:
-                res = fn(probe, rate, args.sweep_duration, args.warmup)
+                res = fn(probe, rate, args.sweep_duration, args.warmup, rt_priority=rt)
                 ok = meets_goals(res)
                 print(f'{mode}, {rate:g} Hz: {_fmt_driver(res["driver"])} -> '
                       f'{"meets" if ok else "misses"} goals')

@@ -123,6 +123,22 @@ def _stamp_gaps(stamps_ns, rate_hz):
     return int(np.sum(np.round(steps[steps > 1.5]) - 1))
 
 
+def sequence_gaps(bag):
+    """Per topic, messages missing between the first and last publisher sequence number.
+
+    The middleware numbers each publisher's messages; with one publisher per topic (the
+    graph's case) a gap is a message published but not recorded.
+    """
+    seqs = {}
+    for raw in bag.messages():
+        seqs.setdefault(raw.topic, []).append(raw.sequence)
+    gaps = {}
+    for topic, values in seqs.items():
+        unique = np.unique(values)
+        gaps[topic] = int(unique[-1] - unique[0] + 1 - len(unique)) if len(unique) else 0
+    return gaps
+
+
 def live(duration_s, out_dir, synthetic=True, graph_cmd=None, rate_hz=SAMPLE_RATE_HZ,
          depth=10, warmup_s=3.0):
     """Run the live benchmark; returns a dict of results."""
@@ -178,6 +194,7 @@ def live(duration_s, out_dir, synthetic=True, graph_cmd=None, rate_hz=SAMPLE_RAT
                 log_ns, stamp_ns = _stamps(bag, name)
                 gaps[name] = _stamp_gaps(stamp_ns, rate_hz)
                 latency_ms.append((log_ns - stamp_ns) / 1e6)
+        results['sequence_gaps'] = sequence_gaps(bag)
     results['recorded'] = recorded
     results['stamp_gaps'] = gaps
     if latency_ms:
@@ -254,8 +271,12 @@ def run(args):
         print(f'published per topic: {res["published_per_topic"]:,}; dropped per topic: '
               f'{dropped}')
         ok &= not any(dropped.values())
+    seq = {t: n for t, n in res['sequence_gaps'].items() if t in graph_topics()}
+    print(f'published but not recorded (publisher sequence gaps), total {sum(seq.values())}: '
+          f'{seq}')
+    ok &= not any(seq.values())
     if args.graph_cmd:
-        print(f'stamp gaps (missing samples) per topic: {res["stamp_gaps"]}')
+        print(f'samples missing from the graph itself (header stamp gaps): {res["stamp_gaps"]}')
     if 'latency_ms' in res:
         lat = res['latency_ms']
         print(f'publish-to-receive latency (log time - header stamp): p50 {lat[50]:.2f} ms, '

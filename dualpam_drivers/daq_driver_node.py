@@ -260,14 +260,15 @@ class DaqDriverNode(Node):
         self.answered += 1
         if self.answered > cfg.statistics_skip_samples:
             self.latency.add(latency)
-            if j == self.k and latency <= cfg.sample_period_ns * 1e-9:
+            if latency <= cfg.sample_period_ns * 1e-9:
                 self.on_time += 1
         if j != self.k:
             return                       # a late answer: held for the next write
-        if self.vented:
+        resumed = self.vented
+        if resumed:
             self.get_logger().info('fresh valve commands on both sides: resuming')
             self.vented = False
-        if self._written < self.k:
+        if self._written < self.k or resumed:
             self._write(self._stamp, tuple(self._cmd_v))
 
     def _write(self, stamp, volts, vent=False):

@@ -18,7 +18,7 @@ import re
 import sys
 
 SEPARATOR = '=' * 80
-# Field types at the start of a line, as rosbag2 matches them ("foo_msgs/Bar" in "foo_msgs/Bar[] x").
+# Field types at the start of a line, as rosbag2 matches them ("pkg/Bar" in "pkg/Bar[] x").
 _FIELD_TYPE = re.compile(r'(?:^|\n)\s*([a-zA-Z0-9_/]+)(?:\[[^\]]*\])?\s+')
 _PRIMITIVES = frozenset((
     'bool', 'byte', 'char', 'float32', 'float64', 'int8', 'uint8', 'int16', 'uint16',

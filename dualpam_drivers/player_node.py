@@ -225,11 +225,15 @@ class PlayerNode(Node):
 
     def __init__(self, context=None, **kwargs):
         super().__init__('player', context=context, **kwargs)
-        self._params = ValidatedParameters(self, PLAY_PARAMS, PlayOptions.from_parameters,
-                                           lambda options: None)
+        try:
+            self._params = ValidatedParameters(self, PLAY_PARAMS, PlayOptions.from_parameters,
+                                               lambda options: None)
+            self.player = Player(self, self._params.config, idle=self._serve)
+        except BaseException:
+            self.destroy_node()
+            raise
         self._executor = SingleThreadedExecutor(context=self.context)
         self._executor.add_node(self)
-        self.player = Player(self, self._params.config, idle=self._serve)
 
     def _serve(self):
         self._executor.spin_once(timeout_sec=0)
@@ -260,8 +264,12 @@ def play(options, context=None, should_stop=lambda: False):
 
 
 def main(args=None):
-    """Entry point of ``ros2 run dualpam player``."""
-    argv = sys.argv if args is None else ['player', *args]
+    """Entry point of ``ros2 run dualpam player``; `args` is a full argv (``args[0]`` the
+    program name), ``sys.argv`` by default.  Exits with 0, or 2 with a one-line error."""
+    raise SystemExit(_run(sys.argv if args is None else list(args)))
+
+
+def _run(argv):
     context = rclpy.Context()
     rclpy.init(args=argv, context=context, signal_handler_options=SignalHandlerOptions.NO)
     stop = StopRequest().install()
@@ -282,4 +290,4 @@ def main(args=None):
 
 
 if __name__ == '__main__':
-    sys.exit(main())
+    main()

@@ -25,6 +25,8 @@ import sys
 import time
 
 import rclpy
+from rcl_interfaces.msg import ParameterType
+from rcl_interfaces.srv import GetParameters, ListParameters
 from rclpy.callback_groups import CallbackGroup
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
@@ -32,7 +34,7 @@ from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.signals import SignalHandlerOptions
 
-from dualpam_drivers import bag_writer
+from dualpam_drivers import bag_writer, msg_definitions
 from dualpam_drivers.bag_reader import BagError, message_class, recover_bag
 from dualpam_drivers.ros_params import ParamSpec, ValidatedParameters
 from dualpam_drivers.ros_runtime import CycleMonitor, StopRequest
@@ -82,6 +84,9 @@ class RecordOptions:
         MCAP chunk compression, 'zstd' or 'none'.
     custom_data : tuple of (str, str)
         metadata.yaml ``custom_data`` entries.
+    parameters_of : tuple of str
+        Nodes whose parameters are copied into ``custom_data`` (as ``<node>.<name>``) when
+        they appear in the graph; ``/parameter_events`` (recorded) then carries changes.
     """
 
     output: str = ''
@@ -90,11 +95,12 @@ class RecordOptions:
     exclude_regex: str = ''
     duration_s: float = 0.0
     drain_period_s: float = 0.01
-    discovery_period_s: float = 0.5
+    discovery_period_s: float = 0.25
     flush_period_s: float = 0.5
     queue_depth: int = 500
     compression: str = 'zstd'
     custom_data: tuple = ()
+    parameters_of: tuple = ('/reference',)
 
     def __post_init__(self):
         for name in ('regex', 'exclude_regex'):
@@ -103,9 +109,11 @@ class RecordOptions:
             except re.error as exc:
                 raise ValueError(f'{name} is not a valid regular expression: {exc}') from None
         object.__setattr__(self, 'topics', tuple(self.topics))
+        object.__setattr__(self, 'parameters_of', tuple(
+            n if n.startswith('/') else '/' + n for n in self.parameters_of))
         object.__setattr__(self, 'custom_data', tuple(dict(self.custom_data).items()))
         for spec in RECORD_PARAMS:
-            if spec.name not in ('topics', 'custom_data'):
+            if spec.name not in ('topics', 'custom_data', 'parameters_of'):
                 spec.check(getattr(self, spec.name))
 
     def as_parameters(self):
@@ -113,6 +121,7 @@ class RecordOptions:
         values = dataclasses.asdict(self)
         values['topics'] = ','.join(self.topics)
         values['custom_data'] = ','.join(f'{k}={v}' for k, v in self.custom_data)
+        values['parameters_of'] = ','.join(self.parameters_of)
         return [Parameter(name, value=values[name]) for name in (s.name for s in RECORD_PARAMS)]
 
     @classmethod
@@ -121,6 +130,7 @@ class RecordOptions:
         values = dict(values)
         values['topics'] = _split(values['topics'])
         values['custom_data'] = tuple(_parse_custom_data(values['custom_data']).items())
+        values['parameters_of'] = _split(values['parameters_of'])
         return cls(**values)
 
 
@@ -138,7 +148,7 @@ RECORD_PARAMS = (
               minimum=0.0, read_only=True),
     ParamSpec('drain_period_s', 0.01, 'period of the pass that takes all waiting messages, s',
               minimum=0.001, maximum=0.5, read_only=True),
-    ParamSpec('discovery_period_s', 0.5, 'period of the search for new topics, s',
+    ParamSpec('discovery_period_s', 0.25, 'period of the search for new topics, s',
               minimum=0.05, maximum=60.0, read_only=True),
     ParamSpec('flush_period_s', 0.5, 'longest time data waits in memory before the file, s '
               '(what a crash can lose)', minimum=0.05, maximum=60.0, read_only=True),
@@ -148,6 +158,8 @@ RECORD_PARAMS = (
               read_only=True),
     ParamSpec('custom_data', '', 'metadata.yaml custom_data, comma separated key=value',
               read_only=True),
+    ParamSpec('parameters_of', '/reference', 'nodes whose parameters are copied into '
+              'custom_data when they appear, comma separated', read_only=True),
 )
 
 
@@ -241,7 +253,6 @@ class Recorder:
         self.writer = bag_writer.BagWriter(
             options.output, compression=options.compression,
             flush_period_s=options.flush_period_s, custom_data=dict(options.custom_data))
-        self.started_ns = clock()
 
     def _absolute(self, name):
         return name if name.startswith('/') else '/' + name
@@ -282,10 +293,13 @@ class Recorder:
                 self._skip(topic, str(exc))
                 continue
             offered = [p.qos_profile for p in publishers]
-            type_hash = publishers[0].topic_type_hash or ''
-            channel_id = self.writer.add_topic(
-                topic, types[0], offered_qos_profiles=[qos_to_dict(q) for q in offered],
-                type_description_hash=str(type_hash) or None)
+            try:
+                channel_id = self.writer.add_topic(
+                    topic, types[0], offered_qos_profiles=[qos_to_dict(q) for q in offered],
+                    type_description_hash=str(publishers[0].topic_type_hash or '') or None)
+            except msg_definitions.DefinitionNotFound as exc:
+                self._skip(topic, str(exc))
+                continue
             capture = _Capture(None, msg_type, channel_id)
             capture.subscription = self.node.create_subscription(
                 msg_type, topic, functools.partial(self._dispatched, capture),
@@ -337,17 +351,83 @@ class Recorder:
                 self.writer.close()
 
 
+class ParameterSnapshot:
+    """Copies the parameters of some nodes into the bag's ``custom_data`` once they appear.
+
+    Uses the nodes' standard ListParameters and GetParameters services asynchronously; the
+    responses arrive when the recorder node's executor spins.  Keys are ``<node>.<name>``,
+    values the parameter value as text.
+    """
+
+    def __init__(self, node, writer, node_names):
+        self._node = node
+        self._writer = writer
+        self._waiting = set(node_names)   # not asked yet
+        self._clients = {}
+        self.done = set()
+
+    def poll(self):
+        """Ask the nodes whose parameter services have appeared since the last call."""
+        if not self._waiting:
+            return
+        present = {(ns.rstrip('/') + '/' + n) for n, ns in
+                   self._node.get_node_names_and_namespaces()}
+        for name in sorted(self._waiting & present):
+            client = self._clients.get(name)
+            if client is None:
+                client = self._clients[name] = self._node.create_client(
+                    ListParameters, f'{name}/list_parameters')
+            if client.service_is_ready():
+                self._waiting.discard(name)
+                future = client.call_async(ListParameters.Request())
+                future.add_done_callback(functools.partial(self._listed, name))
+
+    def _listed(self, name, future):
+        names = list(future.result().result.names)
+        client = self._clients[name + '/get'] = self._node.create_client(
+            GetParameters, f'{name}/get_parameters')
+        get = client.call_async(GetParameters.Request(names=names))
+        get.add_done_callback(functools.partial(self._got, name, names))
+
+    def _got(self, name, names, future):
+        for param_name, value in zip(names, future.result().values):
+            text = _parameter_text(value)
+            if text is not None:
+                self._writer.custom_data[f'{name}.{param_name}'] = text
+        self.done.add(name)
+        self._node.get_logger().info(f'parameters of {name} copied into custom_data')
+
+
+def _parameter_text(value):
+    """A ParameterValue as text (scalars only), or None."""
+    kind = value.type
+    if kind == ParameterType.PARAMETER_BOOL:
+        return 'true' if value.bool_value else 'false'
+    if kind == ParameterType.PARAMETER_INTEGER:
+        return str(value.integer_value)
+    if kind == ParameterType.PARAMETER_DOUBLE:
+        return repr(value.double_value)
+    if kind == ParameterType.PARAMETER_STRING:
+        return value.string_value
+    return None
+
+
 class RecorderNode(Node):
     """The ``recorder`` node: read-only parameters (``RECORD_PARAMS``) and the record loop."""
 
     def __init__(self, context=None, **kwargs):
         super().__init__('recorder', context=context, **kwargs)
-        self._params = ValidatedParameters(self, RECORD_PARAMS, RecordOptions.from_parameters,
-                                           lambda options: None)
-        options = self._params.config
-        if not options.output:
-            options = dataclasses.replace(options, output=default_bag_name())
-        self.recorder = Recorder(self, options)
+        try:
+            self._params = ValidatedParameters(self, RECORD_PARAMS,
+                                               RecordOptions.from_parameters, lambda o: None)
+            options = self._params.config
+            if not options.output:
+                options = dataclasses.replace(options, output=default_bag_name())
+            self.recorder = Recorder(self, options)
+        except BaseException:
+            self.destroy_node()
+            raise
+        self._snapshot = ParameterSnapshot(self, self.recorder.writer, options.parameters_of)
         self._monitor = CycleMonitor(self, extra=self._diagnostics)
         self._executor = SingleThreadedExecutor(context=self.context)
         self._executor.add_node(self)
@@ -369,6 +449,7 @@ class RecorderNode(Node):
                 break
             if now >= next_discovery:
                 self.recorder.discover()
+                self._snapshot.poll()
                 next_discovery = now + options.discovery_period_s
             t_cycle = self._monitor.begin()
             self.recorder.drain()
@@ -422,12 +503,16 @@ def _reindex(path):
 
 
 def main(args=None):
-    """Entry point of ``ros2 run dualpam recorder``."""
-    argv = sys.argv if args is None else ['recorder', *args]
+    """Entry point of ``ros2 run dualpam recorder``; `args` is a full argv (``args[0]`` the
+    program name), ``sys.argv`` by default.  Exits with 0, or 1/2 with a one-line error."""
+    raise SystemExit(_run(sys.argv if args is None else list(args)))
+
+
+def _run(argv):
     plain = rclpy.utilities.remove_ros_args(argv)[1:]
     parser = argparse.ArgumentParser(
         prog='recorder', description='Record topics to a rosbag2 MCAP bag. Options are ROS '
-        'parameters: --ros-args -p output:=DIR -p topics:="[/a,/b]" -p regex:=... '
+        'parameters: --ros-args -p output:=DIR -p topics:=/a,/b -p regex:=... '
         '(see doc/recording.md).')
     parser.add_argument('--reindex', metavar='BAG',
                         help='rebuild summary and metadata.yaml of a damaged bag, then exit')
@@ -454,4 +539,4 @@ def main(args=None):
 
 
 if __name__ == '__main__':
-    sys.exit(main())
+    main()

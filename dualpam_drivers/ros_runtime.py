@@ -94,8 +94,9 @@ def run_nodes(factories, args=None, executor='events', duration_s=None):
         Stop after this many seconds of wall time (None: until a signal).
 
     The loop also ends when a node's ``done`` attribute turns true (the plant after its
-    `duration_s`).  Every node's ``close()`` (if it has one) runs before the node is destroyed, with the
-    context still valid.  Invalid start-up parameters print one line and return 2.
+    `duration_s`).  Every node's ``close()`` (if it has one) runs before the node is
+    destroyed, with the context still valid.  Invalid start-up parameters print one line and
+    return 2.
     """
     context = rclpy.Context()
     rclpy.init(args=sys.argv if args is None else args, context=context,

@@ -5,11 +5,14 @@ bag it pairs the reference (``/reference``) and the measured angle (``/joint_sta
 sample by their header stamp (the graph stamps both with the sample time; rad on the wire, deg
 here), takes K_P(k)/K_P(0) from ``/pam_a/kp``, and scores e = theta_d - theta over the central
 periods: with the defaults, 7 periods played, the first and last skipped, the central 5
-scored.  Time 0 is the first reference sample in the bag, so start the recorder before the
-reference.  The period comes from ``--period-s``, or else from the reference node's parameters
-as the bag's ``/parameter_events`` recorded them when the node started (``period_s`` and
-``cycles`` for a sinusoid; ``compound_duration_s`` and ``repeats`` for a compound reference,
-whose middle play is scored); ``--window START END`` scores a time window instead.
+scored.  Time 0 is the reference's start: with the reference parameters recorded, the generator
+they describe is matched to the first samples, so a recording that began late (up to 2 s, less
+than half a period) is still aligned; without them it is the first reference sample.  The
+period comes from ``--period-s``, or else from the reference node's parameters recorded in the
+bag (``period_s`` and ``cycles`` for a sinusoid; ``compound_duration_s`` and ``repeats`` for a
+compound reference, whose middle play is scored): the recorder copies the reference node's
+parameters into the bag's ``custom_data`` when the node appears, and ``/parameter_events``
+carries later changes.  ``--window START END`` scores a time window instead.
 
 Outputs in ``--out``: ``<name>.md`` and ``<name>.csv`` (one row per bag, then the mean of the
 per-run metrics, as the paper's tables), ``<name>_tracking.png`` (reference and the mean angle
@@ -45,13 +48,15 @@ class RunSeries:
     ----------
     path : str
     t_s : ndarray
-        Sample time from the first reference sample, s.
+        Sample time from the reference's start (see ``time_origin``), s.
     theta_d_deg, theta_deg : ndarray
         Reference and measured angle, deg.
     kp_t_s, kp_amplification : ndarray
         Stamps (s, same origin) and K_P(k)/K_P(0) of the gain topic (empty if absent).
     reference_params : dict
-        The reference node's parameters found in ``/parameter_events`` (may be empty).
+        The reference node's parameters recorded in the bag (may be empty).
+    time_origin : str
+        What t = 0 is (see :func:`reference_start`).
     """
 
     path: str
@@ -61,6 +66,7 @@ class RunSeries:
     kp_t_s: np.ndarray
     kp_amplification: np.ndarray
     reference_params: dict
+    time_origin: str = ''
 
 
 @dataclasses.dataclass(frozen=True)
@@ -103,17 +109,88 @@ def _parameter_value(value):
     return getattr(value, field) if field else None
 
 
+def _from_text(text):
+    for parse in (int, float):
+        try:
+            return parse(text)
+        except ValueError:
+            pass
+    return {'true': True, 'false': False}.get(text, text)
+
+
 def reference_parameters(bag, node=_REFERENCE_NODE):
-    """The reference node's parameters from recorded ``/parameter_events`` (latest value)."""
+    """The reference node's parameters recorded in the bag.
+
+    First the snapshot the recorder copied into ``custom_data`` (keys ``<node>.<name>``), then
+    every change in the recorded ``/parameter_events`` in order (the latest value wins).
+    """
+    prefix = node + '.'
+    params = {k[len(prefix):]: _from_text(v) for k, v in bag.custom_data.items()
+              if k.startswith(prefix)}
     if '/parameter_events' not in bag.topics:
-        return {}
-    params = {}
+        return params
     for _, event in bag.decoded('/parameter_events'):
         if event.node != node:
             continue
         for p in list(event.new_parameters) + list(event.changed_parameters):
             params[p.name] = _parameter_value(p.value)
     return params
+
+
+_ALIGN_SAMPLES = 200
+_ALIGN_TOL_DEG = 1e-6
+
+
+def _generator(params):
+    """The reference generator the recorded parameters describe, or None without them."""
+    if 'kind' not in params:
+        return None
+    from dualpam_control.reference_node import SPECS, ReferenceConfig
+    values = {spec.name: spec.default for spec in SPECS}
+    values.update({k: v for k, v in params.items() if k in values})
+    try:
+        return ReferenceConfig.from_values(values).generator
+    except (TypeError, ValueError):
+        return None
+
+
+def reference_start(path, stamps_ns, theta_d_deg, params, max_lag_s=2.0):
+    """Stamp (ns) of the reference's t = 0, and how it was found.
+
+    With the reference's parameters recorded, the generator they describe is matched to the
+    first recorded samples (a reference held at its start value until ``~/start`` begins at
+    the last held sample): if the recording began after the reference started, the lag is
+    found by search (up to ``max_lag_s``, less than half a sinusoid period).  Without
+    parameters, t = 0 is the first reference sample.
+    """
+    gen = _generator(params)
+    if gen is None:
+        return int(stamps_ns[0]), 'the first reference sample'
+    moving = np.nonzero(theta_d_deg != theta_d_deg[0])[0]
+    i0 = max(int(moving[0]) - 1, 0) if len(moving) else 0
+    s = stamps_ns[i0:i0 + _ALIGN_SAMPLES]
+    rel = (s - s[0]) / 1e9
+    target = theta_d_deg[i0:i0 + _ALIGN_SAMPLES]
+
+    def residual(lags):
+        t = (rel[None, :] + np.asarray(lags, dtype=float)[:, None]).ravel()
+        return np.abs(np.asarray(gen.value(t)).reshape(len(lags), -1) - target).max(axis=1)
+
+    if residual([0.0])[0] < _ALIGN_TOL_DEG:
+        return int(s[0]), 'the reference start'
+    if params.get('kind', 'sinusoid') == 'sinusoid' and params.get('period_s'):
+        max_lag_s = min(max_lag_s, 0.45 * float(params['period_s']))
+    lags = np.arange(1, int(max_lag_s / 1e-4) + 1) * 1e-4
+    best = lags[np.argmin(np.concatenate([residual(c) for c in np.array_split(lags, 50)]))]
+    fine = best + np.arange(-100, 101) * 1e-6
+    fine = fine[fine > 0]
+    res = residual(fine)
+    lag = fine[np.argmin(res)]
+    if res.min() > 1e-3:
+        raise ScoreError(f"{path}: the recorded reference does not follow its recorded "
+                         'parameters near its start (recording started too late?); give '
+                         '--window to score anyway')
+    return int(s[0] - round(lag * 1e9)), f'the reference start ({lag:.4f} s before the bag)'
 
 
 def read_run(path, reference_topic=wire.REFERENCE, angle_topic=wire.JOINT_STATES,
@@ -138,11 +215,11 @@ def read_run(path, reference_topic=wire.REFERENCE, angle_topic=wire.JOINT_STATES
     if len(common) == 0:
         raise ScoreError(f"{path}: no sample of '{angle_topic}' has the stamp of a reference "
                          'sample')
-    t0 = ref_ns[0]
+    t0, origin = reference_start(path, ref_ns, np.degrees(theta_d), params)
     return RunSeries(path=os.fspath(path), t_s=(common - t0) / 1e9,
                      theta_d_deg=np.degrees(theta_d[i_ref]), theta_deg=np.degrees(theta[i_ang]),
                      kp_t_s=(kp_ns - t0) / 1e9, kp_amplification=kp_amp,
-                     reference_params=params)
+                     reference_params=params, time_origin=origin)
 
 
 def scoring_window(series, period_s=None, total_periods=None, skip_periods=1, window_s=None):
@@ -162,8 +239,7 @@ def scoring_window(series, period_s=None, total_periods=None, skip_periods=1, wi
             total_periods = total_periods or int(params.get('repeats', 3))
         else:
             raise ScoreError(f'{series.path}: no reference period: give --period-s (or '
-                             '--window), or record /parameter_events from before the '
-                             'reference node starts')
+                             "--window); the bag holds no parameters of node '/reference'")
     total_periods = total_periods or 7
     mask = scoring.central_periods_mask(series.t_s, float(period_s), total_periods, skip_periods)
     if not mask.any():
@@ -226,7 +302,9 @@ def write_tables(runs, mean, description, out_dir, name='score'):
     md_path = os.path.join(out_dir, f'{name}.md')
     heads = ['bag', 'samples', 'MAE (deg)', 'RMSE (deg)', 'e_max (deg)', 'e_min (deg)',
              'Var (deg^2)', 'max K_P/K_P(0)']
+    origins = sorted({run.series.time_origin for run in runs})
     lines = [f'# Tracking error, {description}', '',
+             f"Time 0 of each run: {'; '.join(origins)}.", '',
              '| ' + ' | '.join(heads) + ' |', '|' + '---|' * len(heads)]
     for row in rows:
         cells = [str(row['bag']), str(row['samples'])] + [

@@ -63,6 +63,7 @@ class GraphOptions:
     sample_rate_hz: float = 0.0
     executor: str = 'events'
     overrides: tuple = ()            # ((name, value), ...)
+    rt_priority: int = 0             # SCHED_FIFO priority of the CRITICAL processes (0: none)
 
     def files(self):
         return self.params_files or (default_params_file(),)
@@ -88,8 +89,12 @@ def _ros_value(value):
     return str(value)
 
 
-def node_factories(options):
-    """``[factory(context) -> Node]`` for the whole graph in one process."""
+def node_factories(options, plant=None):
+    """``[factory(context) -> Node]`` for the whole graph in one process.
+
+    `plant` (optional) is a ready `dualpam_sim.plant.Plant` for the plant node (tests inject
+    faults this way).
+    """
     import importlib
     factories = []
     for exe, module, ns in GRAPH:
@@ -97,15 +102,24 @@ def node_factories(options):
         cli = ['--ros-args']
         for f in options.files():
             cli += ['--params-file', f]
+        kwargs = {'plant': plant} if exe == 'plant' and plant is not None else {}
         overrides = [Parameter(n, value=v) for n, v in options.node_overrides(exe)]
-        factories.append(lambda ctx, cls=cls, ns=ns, cli=cli, ov=overrides: cls(
-            context=ctx, namespace=ns, cli_args=cli, parameter_overrides=ov))
+        factories.append(lambda ctx, cls=cls, ns=ns, cli=cli, ov=overrides, kw=kwargs: cls(
+            context=ctx, namespace=ns, cli_args=cli, parameter_overrides=ov, **kw))
     return factories
+
+
+#: The nodes on the critical path sample -> pressure loop -> valve command (and the plant,
+#: which stands in for the hardware): the ones `rt_priority` raises.
+CRITICAL = ('plant', 'daq_driver', 'pressure_loop')
 
 
 def node_command(exe, module, ns, options, python=sys.executable):
     """argv that runs one node of the graph in its own process."""
-    cmd = [python, '-m', module, '--ros-args']
+    cmd = []
+    if options.rt_priority and exe in CRITICAL:
+        cmd = ['chrt', '--fifo', str(options.rt_priority)]
+    cmd += [python, '-m', module, '--ros-args']
     if ns != '/':
         cmd += ['-r', f'__ns:={ns}']
     for f in options.files():
@@ -186,12 +200,16 @@ def add_arguments(parser):
                         help='ROS parameters file(s) (default: config/dualpam.yaml)')
     parser.add_argument('--executor', choices=('events', 'single'), default='events',
                         help='executor for --single-process')
+    parser.add_argument('--rt-priority', type=int, default=0, metavar='N',
+                        help='run plant, daq_driver and the pressure loops with SCHED_FIFO '
+                             'priority N (1-99, needs the right to; 0: normal scheduling)')
 
 
 def options_from_args(args):
     return GraphOptions(params_files=tuple(args.params_file), lockstep=args.lockstep,
                         duration_s=args.duration, seed=args.seed, method=args.method,
-                        sample_rate_hz=args.rate, executor=args.executor)
+                        sample_rate_hz=args.rate, executor=args.executor,
+                        rt_priority=args.rt_priority)
 
 
 def run(args):

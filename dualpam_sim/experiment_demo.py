@@ -1,14 +1,12 @@
 """A demonstration reference on the core and the simulated plant (SPEC section 6).
 
-The reference -- the compound signal with irregular, frequent changes by default, or any
-(time s, angle deg) table given with --reference-csv -- is played three times in a row and
-only the middle play is scored (the adaptive law depends on recent history). Writes to --out:
-
-  demo_metrics.csv  one row per run: reference,method,repeat,mae_deg,rmse_deg,e_max_deg,
-                    e_min_deg,var_deg2 (e = theta_d - theta in deg, Var in deg^2)
-  demo_table.md     the mean over repeats per method
-  demo.png          reference vs actual with the min-max band over repeats, the error and
-                    K_P(k)/K_P(0), one column per method (the scored play shaded)
+The reference (the 60 s compound signal with irregular, frequent changes by default, or any
+table of time_s, angle_deg given with --reference-csv) is played three times in a row and only
+the middle play is scored: the adaptive law depends on recent history. Errors e = theta_d -
+theta in deg, Var in deg^2. Writes to --out: demo_metrics.csv (one row per run, columns
+reference, method, repeat, mae_deg, rmse_deg, e_max_deg, e_min_deg, var_deg2); demo_table.md
+(means over repeats per method); demo.png (reference against actual with the min-max band over
+repeats, the error and K_P(k)/K_P(0), one column per method, the scored play shaded).
 """
 import csv
 from pathlib import Path

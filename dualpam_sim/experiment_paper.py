@@ -1,17 +1,15 @@
 """The paper's protocol on the core and the simulated plant (SPEC section 6).
 
-Nine sinusoids centred at 30 deg -- amplitude 20 deg at periods 10, 8, 6, 4, 2 s, and period
-8 s at amplitudes 10, 15, 25, 30 deg -- each played for 7 periods with PID, PID+FF and PID+AF,
-5 repeats each (135 runs, about 6,500 s simulated at 500 Hz), all in one vectorised batch.
-Only the central 5 periods are scored. Writes to --out:
-
-  metrics.csv   one row per run: amplitude_deg,period_s,method,repeat,mae_deg,rmse_deg,
-                e_max_deg,e_min_deg,var_deg2 (errors e = theta_d - theta in deg, Var in deg^2)
-  tables.md     the frequency and amplitude sweeps in the paper's layout "PID+AF (PID, PID+FF)"
-                (means over repeats) with the paper's PID figures beside, and our PID against
-                the paper's
-  fig_A<amp>_T<period>.png   per reference: reference vs actual with the min-max band over
-                repeats, the error, and K_P(k)/K_P(0), one column per method
+Nine sinusoids centred at 30 deg (amplitude 20 deg at periods 10, 8, 6, 4, 2 s; period 8 s at
+amplitudes 10, 15, 25, 30 deg), each played for 7 periods from rest with PID, PID+FF and
+PID+AF, 5 repeats each: 135 runs, about 6,500 s simulated at 500 Hz, in one vectorised batch.
+Only the central 5 periods are scored; errors e = theta_d - theta in deg, Var in deg^2.
+Writes to --out: metrics.csv (one row per run, columns amplitude_deg, period_s, method,
+repeat, mae_deg, rmse_deg, e_max_deg, e_min_deg, var_deg2); tables.md (frequency and amplitude
+sweeps in the paper's layout "PID+AF (PID, PID+FF)", means over repeats, the paper's PID
+figures beside, and our PID against the paper's); fig_A<amplitude>_T<period>.png (per
+reference and method: reference against actual with the min-max band over repeats, the error,
+and K_P(k)/K_P(0)).
 """
 import time
 from pathlib import Path

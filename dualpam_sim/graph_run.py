@@ -94,7 +94,7 @@ class TrajectoryRecorder(Node):
 
 
 def run_in_process(options, extra_nodes=(), on_progress=None, timeout_s=300.0,
-                   executor='events'):
+                   executor='events', plant=None):
     """Run the graph of `options` (a `bringup.GraphOptions` with ``duration_s`` > 0) here.
 
     Parameters
@@ -107,6 +107,10 @@ def run_in_process(options, extra_nodes=(), on_progress=None, timeout_s=300.0,
         nodes in `bringup.GRAPH` order (``nodes[0]`` the plant), `extra` the extra nodes.
     timeout_s : float
         Wall-clock limit, s (raises TimeoutError).
+    executor : str
+        ``events`` or ``single`` (`ros_runtime.EXECUTORS`).
+    plant : dualpam_sim.plant.Plant, optional
+        A ready plant for the plant node (default: built from its parameters).
 
     Returns
     -------
@@ -120,7 +124,7 @@ def run_in_process(options, extra_nodes=(), on_progress=None, timeout_s=300.0,
     nodes, extra, recorder = [], [], None
     try:
         recorder = TrajectoryRecorder(context=context)
-        nodes = [f(context) for f in node_factories(options)]
+        nodes = [f(context) for f in node_factories(options, plant)]
         extra = [f(context) for f in extra_nodes]
         ex = make_executor(executor, context)
         for n in [recorder] + nodes + extra:

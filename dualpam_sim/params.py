@@ -41,7 +41,7 @@ class PlantParams:
     sonic_conductance_m3_per_s_pa: float = 0.25e-8
     #: Sonic conductance of the exhaust path relative to the supply path, - (the exhaust
     #: ports breathe through M5 silencers).
-    exhaust_conductance_ratio: float = 1.0
+    exhaust_conductance_ratio: float = 0.4
     #: ISO 6358 critical pressure ratio, - (typical spool valve: 0.3).
     critical_ratio: float = 0.3
     #: Pressure ratio above which the flow law is continued linearly to zero (laminar end of
@@ -72,19 +72,19 @@ class PlantParams:
     lever_arm_m: float = 0.007
     #: Bending stiffness of plate and sheath, N m/rad (spring-steel plate 20 mm x 0.8 mm x
     #: 100 mm: EI/L about 1.7; the sheath and the vented muscles add little).
-    plate_stiffness_nm_per_rad: float = 2.0
+    plate_stiffness_nm_per_rad: float = 2.2
     #: Moment of inertia of the metal end about the base, kg m^2 (about 30 g at 0.1 m).
     inertia_kg_m2: float = 3e-4
     #: Viscous damping of the bending, N m s/rad (sheath and rubber: damping ratio about 0.3).
-    damping_nms_per_rad: float = 0.3
+    damping_nms_per_rad: float = 0.32
 
     # --- braid friction: Maxwell-slip elements per muscle ---------------------------------------
     #: Stiffness of each pre-sliding element, N/m of muscle contraction.
-    friction_stiffness_n_per_m: tuple = (1e6, 3e5, 1e5)
+    friction_stiffness_n_per_m: tuple = (7e5, 2e5, 7e4)
     #: Slip force of each element per Pa of gauge pressure at ``friction_ref_pressure_pa`` and
     #: rest geometry, N/Pa (braid friction grows with the pressure pressing the fibres on the
     #: bladder; Tondu and Lopez 2000).
-    friction_slip_n_per_pa: tuple = (2.4e-5, 2.4e-5, 2.4e-5)
+    friction_slip_n_per_pa: tuple = (2.0e-5, 2.0e-5, 2.0e-5)
     #: Exponent of the pressure dependence of the slip force, - (1 = Coulomb with the pressure
     #: as normal load; above 1 the bladder is pressed ever deeper into the braid's openings).
     friction_pressure_exponent: float = 1.5
@@ -134,6 +134,8 @@ class PlantParams:
             raise ValueError('need 0 < critical_ratio < laminar_ratio < 1')
         if not 0.0 <= self.spool_overlap < 1.0 or not 0.0 <= self.leakage_fraction < 1.0:
             raise ValueError('spool_overlap and leakage_fraction must lie in [0, 1)')
+        if self.threshold_pressure_pa < 0:
+            raise ValueError('threshold_pressure_pa must be >= 0')
         if min(self.friction_stiffness_n_per_m) <= 0 or min(self.friction_slip_n_per_pa) < 0:
             raise ValueError('friction element stiffness must be > 0 and slip force >= 0')
         if int(self.substeps) != self.substeps:

@@ -70,6 +70,7 @@ class _Derived:
     eps_per_rad: float           # contraction per rad of bending
     p_supply: float              # Pa absolute
     p_floor: float               # Pa absolute, numerical floor of chamber pressure
+    spool_decay: float           # spool lag factor per sub-step
 
 
 @lru_cache(maxsize=32)
@@ -81,7 +82,8 @@ def _derived(params):
         slip_per_pa=np.asarray(params.friction_slip_n_per_pa, dtype=float) / stiffness,
         eps_per_rad=params.lever_arm_m / params.muscle_length_m,
         p_supply=params.p_atm_pa + params.p_supply_gauge_pa,
-        p_floor=0.05 * params.p_atm_pa)
+        p_floor=0.05 * params.p_atm_pa,
+        spool_decay=valve.spool_decay(params, params.sample_period_s / params.substeps))
 
 
 def vented_state(params, n, rng=None):
@@ -137,11 +139,12 @@ def step(state, ao_volts, params, noise):
     s, m, p = state.spool, state.mass_kg, state.p_pa
     theta, omega, z = state.theta_rad, state.omega_rad_s, state.friction_z_m
     k_plate = params.plate_stiffness_nm_per_rad * state.stiffness_scale
-    slip_per_pa = (state.friction_scale[:, None, None] * d.slip_per_pa)
+    slip_per_pa = state.friction_scale[:, None, None] * d.slip_per_pa
     eps = mechanics.contractions(theta, params)
     volume = params.dead_volume_m3 + mckibben.volume_m3(eps, params)
+    target = valve.spool_target(u, params)
     for _ in range(params.substeps):
-        s = valve.spool_step(s, u, params, h)
+        s = valve.spool_step(s, target, d.spool_decay)
         mdot = valve.valve_mass_flow(s, p, params)
         pull = net_pulls(p, eps, z, params)
         omega = mechanics.omega_update(theta, omega, pull, k_plate, params, h)

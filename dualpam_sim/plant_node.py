@@ -2,8 +2,8 @@
 
 Publishes the AI volts of each sample on ``/plant/analog_inputs`` (`sensor_msgs/JointState`,
 channels angle sensor, pressure sensor A, B) and applies the AO volts received on
-``/plant/analog_outputs`` (valve A, valve B).  Until the first command the valves get 0 V
-(full exhaust), like an AO board after power-up.
+``/plant/analog_outputs`` (valve A, valve B), quantised as the AO board does.  Until the
+first command the valves get 0 V (full exhaust), like an AO board after power-up.
 
 Real time (``lockstep: false``): a wall-clock timer at `sample_rate_hz` steps the physics one
 sample with the newest AO volts and publishes the new sample stamped with the system time.
@@ -20,6 +20,7 @@ seed gives the same trajectory.
 (the executable then exits).
 """
 import time
+from dataclasses import replace
 
 import numpy as np
 from rclpy.clock import Clock, ClockType
@@ -27,16 +28,21 @@ from rclpy.node import Node
 from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import JointState
 
+from dualpam_drivers import analog_scaling as scaling
 from dualpam_drivers import wire
 from dualpam_drivers.ros_params import ParamSpec, ValidatedParameters
 from dualpam_drivers.ros_runtime import CycleMonitor, run_nodes
 
+from .params import PlantParams
 from .plant import Plant
 
 SPECS = (
     ParamSpec('sample_rate_hz', 500.0, 'Sample rate of the simulated DAQ, Hz (the paper: 500)',
               1.0, 10000.0, read_only=True),
     ParamSpec('seed', 0, 'Seed of plant variations and sensor noise', 0, 2 ** 31 - 1,
+              read_only=True),
+    ParamSpec('repeat', 0, 'Repeat index: the plant draws from default_rng([seed, repeat]), '
+              'as run `repeat` of dualpam_sim.closed_loop does', 0, 2 ** 31 - 1,
               read_only=True),
     ParamSpec('lockstep', False, 'Lockstep: publish /clock, step only when answered',
               read_only=True),
@@ -63,7 +69,12 @@ class PlantNode(Node):
         self.period_ns = int(round(1e9 / v['sample_rate_hz']))
         self.lockstep = v['lockstep']
         self._n_samples = int(round(v['duration_s'] * 1e9 / self.period_ns)) or None
-        self.plant = plant if plant is not None else Plant(n=1, seed=v['seed'])
+        if plant is None:
+            params = PlantParams()
+            if params.sample_period_s != self.period_ns * 1e-9:
+                params = replace(params, sample_period_s=self.period_ns * 1e-9)
+            plant = Plant(params, n=1, seed=[v['seed'], v['repeat']])
+        self.plant = plant
         self._ao = np.full((1, 2), INITIAL_AO_V)
         self._pub = self.create_publisher(JointState, wire.ANALOG_INPUTS, wire.SAMPLE_PUB_QOS)
         self.create_subscription(JointState, wire.ANALOG_OUTPUTS, self._on_ao,
@@ -93,7 +104,8 @@ class PlantNode(Node):
     # --- stepping -----------------------------------------------------------------------
     def _step(self):
         t0 = self.monitor.begin()
-        self._ai = self.plant.read() if self.k < 0 else self.plant.step(self._ao)
+        # sample 0 is the vented state read at reset (the first noise draw, as closed_loop)
+        self._ai = self.plant.reset() if self.k < 0 else self.plant.step(self._ao)
         self.k += 1
         self.monitor.end(t0)
 
@@ -133,7 +145,8 @@ class PlantNode(Node):
         if len(volts) != 2 or not np.all(np.isfinite(volts)):
             self.monitor.fault('invalid_analog_outputs')
             return
-        self._ao[0, 0], self._ao[0, 1] = volts[0], volts[1]
+        # the AO board: 16-bit codes, 0-10 V
+        self._ao[0] = scaling.quantize_ao((volts[0], volts[1]))
         if self.lockstep and wire.stamp_ns(msg.header) == self._stamp and self.answered < self.k:
             self.answered = self.k
             self._advance()

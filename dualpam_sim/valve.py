@@ -10,13 +10,37 @@ temperature) with ``phi = 1`` when choked (ratio <= b) and ``sqrt(1 - ((r - b)/(
 above, continued linearly to zero beyond the laminar ratio so the flow is Lipschitz at equal
 pressures. Pressures in Pa absolute, mass flow in kg/s.
 """
+import math
+from functools import lru_cache
+
 import numpy as np
 
 
-def spool_step(s, u_volts, params, h):
-    """Spool position after a sub-step of ``h`` s at valve command ``u_volts`` (V)."""
-    target = np.clip((u_volts - params.valve_centre_v) / params.valve_half_span_v, -1.0, 1.0)
-    return target + (s - target) * np.exp(-h / params.spool_tau_s)
+@lru_cache(maxsize=32)
+def _constants(params):
+    b, r_lam = params.critical_ratio, params.laminar_ratio
+    x_lam = (r_lam - b) / (1.0 - b)
+    return dict(inv_1mb=1.0 / (1.0 - b), b=b, x_lam=x_lam, inv_1mrl=1.0 / (1.0 - r_lam),
+                g_supply=params.sonic_conductance_m3_per_s_pa * params.rho_ref_kg_per_m3,
+                g_exhaust=(params.sonic_conductance_m3_per_s_pa * params.rho_ref_kg_per_m3
+                           * params.exhaust_conductance_ratio),
+                p_supply=params.p_atm_pa + params.p_supply_gauge_pa,
+                inv_1mlap=1.0 / (1.0 - params.spool_overlap))
+
+
+def spool_target(u_volts, params):
+    """Spool position a constant command ``u_volts`` (V) drives toward, in [-1, 1]."""
+    return np.clip((u_volts - params.valve_centre_v) / params.valve_half_span_v, -1.0, 1.0)
+
+
+def spool_decay(params, h):
+    """Factor by which the spool's distance to its target shrinks over ``h`` s, - ."""
+    return math.exp(-h / params.spool_tau_s)
+
+
+def spool_step(s, target, decay):
+    """Spool position after one sub-step (exact first-order update)."""
+    return target + (s - target) * decay
 
 
 def path_openings(s, params):
@@ -25,20 +49,29 @@ def path_openings(s, params):
     Beyond the overlap a path opens linearly with the spool; across the lands a leakage of
     ``leakage_fraction`` flows at the centre and fades out toward full stroke.
     """
+    c = _constants(params)
     lap = params.spool_overlap
-    leak = params.leakage_fraction
-    open_supply = np.clip((s - lap) / (1.0 - lap), 0.0, 1.0)
-    open_exhaust = np.clip((-s - lap) / (1.0 - lap), 0.0, 1.0)
-    leakage = leak * np.maximum(1.0 - np.abs(s), 0.0)
+    open_supply = np.clip((s - lap) * c['inv_1mlap'], 0.0, 1.0)
+    open_exhaust = np.clip((-s - lap) * c['inv_1mlap'], 0.0, 1.0)
+    leakage = params.leakage_fraction * np.maximum(1.0 - np.abs(s), 0.0)
     return open_supply + leakage, open_exhaust + leakage
 
 
 def flow_function(ratio, b, r_lam):
     """ISO 6358 flow function phi of the pressure ratio p_down/p_up in [0, 1] (dimensionless)."""
-    ratio = np.minimum(ratio, 1.0)
-    sub = np.clip((np.minimum(ratio, r_lam) - b) / (1.0 - b), 0.0, None)
-    phi = np.sqrt(1.0 - sub * sub)
-    return np.where(ratio > r_lam, phi * (1.0 - ratio) / (1.0 - r_lam), phi)
+    x = np.clip((ratio - b) / (1.0 - b), 0.0, (r_lam - b) / (1.0 - b))
+    return np.sqrt(1.0 - x * x) * np.minimum(1.0, (1.0 - ratio) / (1.0 - r_lam))
+
+
+def _phi(ratio, c):
+    x = np.clip((ratio - c['b']) * c['inv_1mb'], 0.0, c['x_lam'])
+    return np.sqrt(1.0 - x * x) * np.minimum(1.0, (1.0 - ratio) * c['inv_1mrl'])
+
+
+def _flow(g, p_1, p_2, c):
+    hi = np.maximum(p_1, p_2)
+    lo = (p_1 + p_2) - hi
+    return np.copysign(g * hi * _phi(lo / hi, c), p_1 - p_2)
 
 
 def mass_flow(conductance, p_1, p_2, params):
@@ -46,17 +79,12 @@ def mass_flow(conductance, p_1, p_2, params):
 
     ``conductance`` is the sonic conductance of the path, m^3/(s Pa); pressures in Pa absolute.
     """
-    p_up = np.maximum(p_1, p_2)
-    p_down = np.minimum(p_1, p_2)
-    phi = flow_function(p_down / p_up, params.critical_ratio, params.laminar_ratio)
-    return np.sign(p_1 - p_2) * conductance * params.rho_ref_kg_per_m3 * p_up * phi
+    return _flow(conductance * params.rho_ref_kg_per_m3, p_1, p_2, _constants(params))
 
 
 def valve_mass_flow(s, p_chamber, params):
     """Net mass flow into a chamber through the valve at spool position ``s``, kg/s."""
+    c = _constants(params)
     open_supply, open_exhaust = path_openings(s, params)
-    c = params.sonic_conductance_m3_per_s_pa
-    p_supply = params.p_atm_pa + params.p_supply_gauge_pa
-    return (mass_flow(c * open_supply, p_supply, p_chamber, params)
-            - mass_flow(c * params.exhaust_conductance_ratio * open_exhaust, p_chamber,
-                        params.p_atm_pa, params))
+    return (_flow(c['g_supply'] * open_supply, c['p_supply'], p_chamber, c)
+            - _flow(c['g_exhaust'] * open_exhaust, p_chamber, params.p_atm_pa, c))

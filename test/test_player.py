@@ -36,7 +36,8 @@ def bag(tmp_path_factory):
     path = str(tmp_path_factory.mktemp('play') / 'bag')
     JointStateT = TYPESTORE.types['sensor_msgs/msg/JointState']
     FloatT = TYPESTORE.types['std_msgs/msg/Float64']
-    Header, Time = TYPESTORE.types['std_msgs/msg/Header'], TYPESTORE.types['builtin_interfaces/msg/Time']
+    Header = TYPESTORE.types['std_msgs/msg/Header']
+    Time = TYPESTORE.types['builtin_interfaces/msg/Time']
     js_times, f_times = _log_times()
     with BagWriter(path) as writer:
         js = writer.add_topic('/play_test/js', 'sensor_msgs/msg/JointState',

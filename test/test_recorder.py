@@ -231,3 +231,26 @@ def test_separate_process_killed_or_terminated(context, tmp_path, sig):
         assert rc == 0, proc.stderr.read().decode()
         assert indices[-1] == len(sent) - 1
         assert meta_count == len(got)
+
+
+def test_reindex_command(tmp_path, capsys):
+    from dualpam_drivers.bag_writer import BagWriter
+    from dualpam_drivers.recorder_node import main
+    with BagWriter(tmp_path / 'bag', chunk_size=2048) as writer:
+        ch = writer.add_topic('/x', 'std_msgs/msg/Float64')
+        for i in range(1000):
+            writer.write(ch, TYPESTORE.serialize_cdr(TYPESTORE.types['std_msgs/msg/Float64'](
+                data=float(i)), 'std_msgs/msg/Float64'), 1000 + i)
+    mcap_path = tmp_path / 'bag' / 'bag_0.mcap'
+    os.truncate(mcap_path, os.path.getsize(mcap_path) - 2000)
+    with pytest.raises(SystemExit) as exit_:
+        main(['recorder', '--reindex', str(tmp_path / 'bag')])
+    assert exit_.value.code == 0
+    kept = int(capsys.readouterr().out.split('rebuilt with ')[1].split()[0])
+    with open_bag(tmp_path / 'bag') as bag:
+        assert bag.message_count == kept and 0 < kept < 1000
+        assert [m.data for _, m in bag.decoded('/x')] == [float(i) for i in range(kept)]
+    with pytest.raises(SystemExit) as exit_:
+        main(['recorder', '--reindex', str(tmp_path / 'missing')])
+    assert exit_.value.code == 1
+    assert 'not a bag directory' in capsys.readouterr().err

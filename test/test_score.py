@@ -80,8 +80,14 @@ def _parameter_event(params):
     return TYPESTORE.serialize_cdr(event, 'rcl_interfaces/msg/ParameterEvent')
 
 
-def write_run_bag(path, run, params=None, drop_reference=False):
-    t, theta_d, theta, kp_amp = run
+def write_run_bag(path, run, params=None, drop_reference=False, skip=0, hold=0):
+    """A bag of `run`; `skip` drops the first samples (a late recording), `hold` prepends
+    samples holding the start value (a reference waiting for ~/start)."""
+    t, theta_d, theta, kp_amp = (np.asarray(a)[skip:] for a in run)
+    if hold:
+        t = np.concatenate([t[0] + (np.arange(hold) - hold) * T, t])
+        theta_d, theta, kp_amp = (np.concatenate([np.full(hold, a[0]), a])
+                                  for a in (theta_d, theta, kp_amp))
     with BagWriter(path) as writer:
         if params is not None:
             pe = writer.add_topic('/parameter_events', 'rcl_interfaces/msg/ParameterEvent')
@@ -132,6 +138,31 @@ def test_period_from_recorded_parameter_events(tmp_path):
     runs, _, description = score_cli.score_bags([bag])
     assert description == 'periods 2-6 of 7 x 0.4 s'
     assert_same_metrics(runs[0].metrics, in_memory(run))
+
+
+SINUSOID = {'kind': 'sinusoid', 'period_s': PERIOD, 'cycles': 7}
+
+
+@pytest.mark.parametrize('skip, hold', [(23, 0), (0, 40)])
+def test_late_recording_or_held_start_is_aligned(tmp_path, skip, hold):
+    """The recorded parameters rebuild the reference; its start is found from the samples."""
+    run = synthetic_run()
+    bag = write_run_bag(str(tmp_path / 'run'), run, params=SINUSOID, skip=skip, hold=hold)
+    runs, _, _ = score_cli.score_bags([bag])
+    series = runs[0].series
+    assert series.t_s[hold] == pytest.approx(run[0][skip], abs=1e-9)
+    assert_same_metrics(runs[0].metrics, in_memory(run))
+    if skip:
+        assert series.time_origin == f'the reference start ({skip * T:.4f} s before the bag)'
+    else:
+        assert series.time_origin == 'the reference start'
+
+
+def test_reference_not_matching_its_parameters_is_refused(tmp_path, capsys):
+    bag = write_run_bag(str(tmp_path / 'run'), synthetic_run(period=0.5),
+                        params=SINUSOID | {'amplitude_deg': 10.0})
+    assert 'does not follow its recorded parameters' in _one_error_line(
+        capsys, ['score', bag, '--out', str(tmp_path / 'out')])
 
 
 def test_repeats_give_mean_table_and_plots(tmp_path, capsys):
@@ -205,7 +236,12 @@ def test_bad_bags_give_one_error_line(tmp_path, capsys):
 
 
 def test_live_recorded_run_scores_as_in_memory(tmp_path):
-    """Publish a run through DDS, record it with the recorder, score the bag."""
+    """Publish a run through DDS, record it with the recorder, score the bag.
+
+    A stand-in '/reference' node declares the reference parameters; the recorder copies them
+    into the bag, and the scorer finds the period there (no --period-s).
+    """
+    from rclpy.executors import SingleThreadedExecutor
     from sensor_msgs.msg import JointState
 
     period = 0.2
@@ -214,6 +250,14 @@ def test_live_recorded_run_scores_as_in_memory(tmp_path):
     ctx = rclpy.Context()
     rclpy.init(context=ctx)
     node = rclpy.create_node('score_pub', context=ctx)
+    reference = rclpy.create_node('reference', context=ctx)
+    reference.declare_parameter('kind', 'sinusoid')
+    reference.declare_parameter('period_s', period)
+    reference.declare_parameter('cycles', 7)
+    executor = SingleThreadedExecutor(context=ctx)
+    executor.add_node(reference)
+    spinner = threading.Thread(target=executor.spin)
+    spinner.start()
     topics = ('/reference', '/joint_states', '/pam_a/kp')
     pubs = {name: node.create_publisher(JointState, f'/score_live{name}', 10) for name in topics}
     done = threading.Event()
@@ -247,12 +291,19 @@ def test_live_recorded_run_scores_as_in_memory(tmp_path):
                      context=ctx, should_stop=done.is_set)
     finally:
         thread.join()
+        executor.shutdown()
+        spinner.join()
+        reference.destroy_node()
         node.destroy_node()
         rclpy.try_shutdown(context=ctx)
-    runs, _, _ = score_cli.score_bags([bag], period_s=period,
+    runs, _, description = score_cli.score_bags([bag],
                                       reference_topic='/score_live/reference',
                                       angle_topic='/score_live/joint_states',
                                       gain_topic='/score_live/pam_a/kp')
+    assert description == 'periods 2-6 of 7 x 0.2 s'
+    params = runs[0].series.reference_params
+    assert {k: params[k] for k in ('kind', 'period_s', 'cycles', 'use_sim_time')} == {
+        'kind': 'sinusoid', 'period_s': period, 'cycles': 7, 'use_sim_time': False}
     assert len(runs[0].series.t_s) == len(t)
     assert_same_metrics(runs[0].metrics, in_memory(run, period))
     assert_allclose(runs[0].series.kp_amplification, kp_amp)

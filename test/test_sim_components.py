@@ -56,7 +56,9 @@ def test_subsonic_flow_formula_and_continuity():
 
 
 def test_spool_first_order_and_openings():
-    s = valve.spool_step(np.zeros(3), np.array([10.0, 5.0, 0.0]), P, P.spool_tau_s)
+    target = valve.spool_target(np.array([10.0, 5.0, 0.0, 12.0]), P)
+    assert_allclose(target, [1.0, 0.0, -1.0, 1.0])
+    s = valve.spool_step(np.zeros(3), target[:3], valve.spool_decay(P, P.spool_tau_s))
     assert_allclose(s, [1 - math.exp(-1), 0.0, -(1 - math.exp(-1))])
     lap, leak = P.spool_overlap, P.leakage_fraction
     sup, ex = valve.path_openings(np.array([1.0, 0.0, -1.0, lap, 0.5]), P)

@@ -1,0 +1,63 @@
+"""The dualpam node graph on the simulated plant, for a ROS 2 install (`ros2 launch`).
+
+Equivalent to ``dualpam sim``: seven nodes, each in its own process, all reading the same
+parameters file.
+
+    ros2 launch dualpam sim.launch.py
+    ros2 launch dualpam sim.launch.py lockstep:=true duration_s:=56 method:=pid seed:=3
+    ros2 launch dualpam sim.launch.py params_file:=/path/to/my.yaml
+
+Arguments: ``params_file`` (default: the package's config/dualpam.yaml), ``lockstep``
+(simulated time: the plant publishes /clock and steps only when the loops have answered),
+``duration_s`` (seconds of samples, 0 = until Ctrl-C; the plant stops, then the launch ends),
+``seed``, ``method`` (pid, pid_ff, pid_af).
+"""
+from launch import LaunchDescription
+from launch.actions import DeclareLaunchArgument, EmitEvent, RegisterEventHandler
+from launch.event_handlers import OnProcessExit
+from launch.events import Shutdown
+from launch.substitutions import LaunchConfiguration, PathJoinSubstitution
+from launch_ros.actions import Node
+from launch_ros.parameter_descriptions import ParameterValue
+from launch_ros.substitutions import FindPackageShare
+
+#: (executable, namespace), as dualpam_sim.bringup.GRAPH.
+GRAPH = (
+    ('plant', ''),
+    ('daq_driver', ''),
+    ('reference', ''),
+    ('position_loop', 'pam_a'),
+    ('position_loop', 'pam_b'),
+    ('pressure_loop', 'pam_a'),
+    ('pressure_loop', 'pam_b'),
+)
+
+
+def generate_launch_description():
+    params_file = LaunchConfiguration('params_file')
+    lockstep = ParameterValue(LaunchConfiguration('lockstep'), value_type=bool)
+    args = [
+        DeclareLaunchArgument('params_file', default_value=PathJoinSubstitution(
+            [FindPackageShare('dualpam'), 'config', 'dualpam.yaml'])),
+        DeclareLaunchArgument('lockstep', default_value='false'),
+        DeclareLaunchArgument('duration_s', default_value='0.0'),
+        DeclareLaunchArgument('seed', default_value='0'),
+        DeclareLaunchArgument('method', default_value='pid_af'),
+    ]
+    nodes = []
+    for exe, ns in GRAPH:
+        overrides = {'lockstep': lockstep}
+        if exe == 'plant':
+            overrides['seed'] = ParameterValue(LaunchConfiguration('seed'), value_type=int)
+            overrides['duration_s'] = ParameterValue(LaunchConfiguration('duration_s'),
+                                                     value_type=float)
+        else:
+            overrides['use_sim_time'] = lockstep    # the plant is the clock
+        if exe == 'position_loop':
+            overrides['method'] = LaunchConfiguration('method')
+        nodes.append(Node(package='dualpam', executable=exe, name=exe, namespace=ns,
+                          parameters=[params_file, overrides], output='screen'))
+    plant = nodes[0]
+    end_with_plant = RegisterEventHandler(OnProcessExit(
+        target_action=plant, on_exit=[EmitEvent(event=Shutdown(reason='plant finished'))]))
+    return LaunchDescription(args + nodes + [end_with_plant])

@@ -1,0 +1,110 @@
+"""The node graph in lockstep computes what the core closed loop computes; wiring adds only delay.
+
+Three comparisons on the same plant seed (one 2 s sinusoid, PID+AF, 1 s of samples):
+
+- with ``reference_delay_samples: 0`` the graph equals `dualpam_sim.closed_loop` to 1e-9
+  (deg, kPa, V): the volts<->SI conversions on the wire (deg<->rad, kPa<->Pa) round-trip;
+- with the default delay of one sample the graph equals, to 1e-9, a loop written here from
+  the core classes in which each pressure loop uses the P_d of the previous sample;
+- that one-sample transport delay moves the angle by at most 0.5 deg from the closed loop over
+  this second (stated tolerance; measured 0.22 deg), and the tracking MAE by less than 0.2 deg.
+"""
+import numpy as np
+import pytest
+
+from dualpam_control import rig_defaults
+from dualpam_control.compensator import Compensator, CompensatorConfig, Method
+from dualpam_control.outer_loop import PressureLimits
+from dualpam_control.pressure_loop import PressureLoop
+from dualpam_control.references import Sinusoid
+from dualpam_drivers import analog_scaling as scaling
+from dualpam_sim.bringup import GraphOptions
+from dualpam_sim.closed_loop import simulate
+from dualpam_sim.graph_run import run_in_process
+from dualpam_sim.plant import Plant
+
+DURATION_S = 1.0
+T = 0.002
+REF = Sinusoid(30.0, 20.0, 2.0, 3)
+REF_OVERRIDES = (('period_s', 2.0), ('cycles', 3))
+
+
+def graph(delay):
+    opts = GraphOptions(lockstep=True, duration_s=DURATION_S, method='pid_af', seed=0,
+                        overrides=REF_OVERRIDES + (('reference_delay_samples', delay),))
+    traj, info = run_in_process(opts, timeout_s=120)
+    assert all(not f for f in info['faults'].values()), info['faults']
+    return traj
+
+
+def delayed_loop(n, delay):
+    """The cascade on the core classes, pressure loops fed P_d(k - delay); P_d(-1) = start."""
+    plant = Plant(n=1, seed=[0, 0])
+    ai = plant.reset()
+    comp = Compensator(CompensatorConfig(method=Method.PID_AF),
+                       PressureLimits(rig_defaults.P_MIN_KPA, rig_defaults.P_MAX_KPA),
+                       (0.0, 0.0), T)
+    inner = PressureLoop(shape=(2,))
+    used = np.zeros(2)
+    out = {k: [] for k in ('theta', 'p_ref', 'u')}
+    for k in range(n):
+        theta = scaling.volts_to_angle_deg(ai[0, 0])
+        p = scaling.volts_to_pressure_kpa(ai[0, 1:])
+        step = comp.update(k * T, REF.value(k * T), theta)
+        if delay == 0:
+            used = step.p_ref_kpa
+        u = scaling.quantize_ao(inner.update(used, p, T))
+        used = step.p_ref_kpa
+        out['theta'].append(theta)
+        out['p_ref'].append(step.p_ref_kpa)
+        out['u'].append(u)
+        ai = plant.step(u[None, :])
+    return {k: np.array(v) for k, v in out.items()}
+
+
+@pytest.fixture(scope='module')
+def closed_loop():
+    return simulate(REF, 'pid_af', repeats=1, seed=0, duration_s=DURATION_S).run(0)
+
+
+@pytest.fixture(scope='module')
+def graph_delayed():
+    return graph(1)
+
+
+def test_graph_without_delay_equals_the_core_closed_loop(closed_loop):
+    g = graph(0)
+    n = len(g.t_s)
+    assert n == int(round(DURATION_S / T))
+    np.testing.assert_array_equal(g.stamp_ns, np.arange(n) * 2_000_000)
+    cl = {k: v[:n] for k, v in closed_loop.items()}
+    tol = dict(rtol=0, atol=1e-9)
+    np.testing.assert_allclose(g.theta_d_deg, cl['theta_d'], **tol)
+    np.testing.assert_allclose(g.theta_deg, cl['theta'], **tol)
+    np.testing.assert_allclose(g.p_kpa, np.stack([cl['p_a'], cl['p_b']], -1), **tol)
+    np.testing.assert_allclose(g.p_ref_kpa, np.stack([cl['p_ref_a'], cl['p_ref_b']], -1), **tol)
+    np.testing.assert_allclose(scaling.quantize_ao(g.ao_v),
+                               np.stack([cl['u_a'], cl['u_b']], -1), **tol)
+    np.testing.assert_allclose(g.kp_kpa_per_deg, cl['kp'], **tol)
+
+
+def test_graph_default_delay_equals_core_loop_with_one_sample_delay(graph_delayed):
+    g = graph_delayed
+    ref = delayed_loop(len(g.t_s), delay=1)
+    np.testing.assert_allclose(g.theta_deg, ref['theta'], rtol=0, atol=1e-9)
+    np.testing.assert_allclose(g.p_ref_kpa, ref['p_ref'], rtol=0, atol=1e-9)
+    np.testing.assert_allclose(scaling.quantize_ao(g.ao_v), ref['u'], rtol=0, atol=1e-9)
+    # and the same loop without the delay is the closed loop of dualpam_sim
+    zero = delayed_loop(50, delay=0)
+    cl = simulate(REF, 'pid_af', repeats=1, seed=0, duration_s=0.1).run(0)
+    np.testing.assert_allclose(zero['theta'], cl['theta'][:50], rtol=0, atol=1e-9)
+
+
+def test_one_sample_delay_changes_the_run_only_slightly(graph_delayed, closed_loop):
+    g = graph_delayed
+    n = len(g.t_s)
+    assert np.max(np.abs(g.theta_deg - closed_loop['theta'][:n])) < 0.5
+    mae_graph = np.mean(np.abs(g.theta_d_deg - g.theta_deg))
+    mae_core = np.mean(np.abs(closed_loop['theta_d'][:n] - closed_loop['theta'][:n]))
+    assert abs(mae_graph - mae_core) < 0.2
+    assert not np.allclose(g.theta_deg, closed_loop['theta'][:n], atol=1e-9)  # delay is real
