@@ -159,9 +159,6 @@ class PressureLoopNode(Node):
         else:
             self.monitor.fault('stale_reference' if self._refs else 'no_reference')
             return
-        if not cfg.lockstep and self._since_ref > cfg.timeout_samples:
-            self.monitor.fault('stale_reference')
-            return
         volts = float(self._loop.update(p_ref, p_kpa, cfg.sample_period_s)[0])
         msg = wire.joint_state(stamp, (self._name,), (volts,))
         if cfg.lockstep and self._refs_seen == 0:

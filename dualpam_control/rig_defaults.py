@@ -1,8 +1,18 @@
 """Defaults for what the paper leaves unstated: start pressures, pressure limits, valve centre.
 
 SPEC section 3 makes these parameters with documented defaults. They are chosen together with
-the simulated plant (`dualpam_sim.params`) so that, vented, the actuator rests straight and the
-cascade starts from an equilibrium. Pressures in kPa gauge, voltages in V.
+the simulated plant (`dualpam_sim.params.PlantParams`, doc/plant.md). Pressures in kPa gauge,
+voltages in V.
+
+- Start pressures 0 kPa for both PAMs: the cascade starts from the vented equilibrium (plate
+  straight, 0 deg), so nothing moves before the first error. With the mirrored B side and the
+  clamp at ``P_MIN_KPA``, B's reference rises only while A's falls; the co-contraction level
+  settles by itself at the highest A pressure reached (B at 0 there).
+- Limits 0-700 kPa: the DMSP-class muscle and the MPYE valve are rated to 0.8 MPa and the
+  simulated supply is 0.8 MPa gauge; 700 kPa leaves the valve enough pressure drop to control
+  and bends the simulated plate to about 54 deg with B vented (the top of the paper's 30 deg
+  reference, 60 deg, saturates).
+- Valve centre 5 V: the MPYE-5's closed position (data sheet).
 """
 
 #: Valve command at which the MPYE-5 spool is centred (ports closed), V.

@@ -217,7 +217,8 @@ def run(args):
     rates = [float(r) for r in args.sweep.split(',') if r.strip()]
     probe = DiagnosticsProbe()
     try:
-        print(f'# dualpam bench graph: {args.rate:g} Hz, {args.duration:g} s, separate processes')
+        print(f'# dualpam bench graph: {args.rate:g} Hz, {args.duration:g} s, separate processes '
+              f'(load average before: {os.getloadavg()[0]:.2f} on {os.cpu_count()} cores)')
         rt = args.rt_priority
         if rt:
             print(f'# plant, driver, pressure loops at SCHED_FIFO priority {rt}')
@@ -227,22 +228,30 @@ def run(args):
         for name, (cpu, rss, peak) in sorted(main['usage'].items()):
             print(f'{name:<24}{100 * cpu:>10.1f}{rss:>12.1f}{peak:>12.1f}')
         total = sum(u[0] for u in main['usage'].values())
-        print(f'{"total":<24}{100 * total:>10.1f}')
+        peak = max((u[2] for u in main['usage'].values()), default=float('nan'))
+        print(f'{"total":<24}{100 * total:>10.1f}   (RSS goal < {GOAL_RSS_MB:g} MB per node: '
+              f'{"met" if peak < GOAL_RSS_MB else "NOT met"})')
         for mode, fn in (('separate processes', run_separate), ('single process', run_single)):
+            if not rates:
+                break
             best = None
             for rate in rates:
                 res = fn(probe, rate, args.sweep_duration, args.warmup, rt_priority=rt)
                 ok = meets_goals(res)
-                print(f'{mode}, {rate:g} Hz: {_fmt_driver(res["driver"])} -> '
-                      f'{"meets" if ok else "misses"} goals')
+                cpu = 100 * sum(u[0] for u in res['usage'].values())
+                print(f'{mode}, {rate:g} Hz: {_fmt_driver(res["driver"])}, CPU {cpu:.0f} % '
+                      f'of a core -> {"meets" if ok else "misses"} goals')
                 if ok:
                     best = rate
             print(f'highest rate meeting both goals, {mode}: '
                   f'{"none of " + args.sweep if best is None else f"{best:g} Hz"}')
         for mode, fn in (('single process', run_single), ('separate processes', run_separate)):
+            if not args.lockstep_duration:
+                break
             res = fn(probe, args.rate, args.lockstep_duration, 0.0, lockstep=True)
             print(f'lockstep real-time factor, {mode}: {res["rtf"]:.2f}x '
                   f'(goal >= {GOAL_RTF:g}x)')
+        print(f'# load average after: {os.getloadavg()[0]:.2f}')
     finally:
         probe.close()
     return 0

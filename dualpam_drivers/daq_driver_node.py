@@ -149,14 +149,13 @@ class DaqDriverNode(Node):
         # sample bookkeeping
         self.k = -1                      # index of the newest sample
         self._stamp = -1                 # its stamp, ns
-        self._t_sample = 0.0             # its arrival, perf_counter s
-        self._index_of = collections.OrderedDict()   # stamp -> index, recent samples
-        self._last_cmd = [-1, -1]        # index of the newest command per side
+        self._index_of = collections.OrderedDict()   # stamp -> (index, arrival s), recent
+        self._last_cmd = [-1, -1]        # index of the newest command per side (the
+                                         # watchdog's grace starts at the first sample)
         self._cmd_v = [cfg.vent_v, cfg.vent_v]
         self._written = -1               # index of the newest sample answered with a write
         self._last_write = None          # (stamp, volts) of the newest write
         self._last_msgs = ()             # what the newest sample published
-        self._first_k = None             # first sample index (watchdog grace starts there)
         self.vented = False
         self.latency = LatencyHistogram()
         self.answered = 0                # samples answered by both sides
@@ -183,11 +182,7 @@ class DaqDriverNode(Node):
         self._close_previous()
         cfg = self._cfg
         self.k += 1
-        if self._first_k is None:
-            self._first_k = self.k
-            self._last_cmd = [self.k - 1, self.k - 1]
         self._stamp = stamp
-        self._t_sample = t0
         self._index_of[stamp] = (self.k, t0)
         if len(self._index_of) > 64:
             self._index_of.popitem(last=False)
@@ -281,11 +276,11 @@ class DaqDriverNode(Node):
 
     # --- diagnostics, shutdown -----------------------------------------------------------
     def _extra(self):
-        share = self.on_time / self.counted if self.counted else math.nan
-        return {'samples': self.k + 1, 'answered': self.answered, 'on_time_share': share,
-                'latency_p50_ms': 1e3 * self.latency.percentile(50),
-                'latency_p99_ms': 1e3 * self.latency.percentile(99),
-                'vented': self.vented}
+        s = self.latency_summary()
+        return {'samples': self.k + 1, 'answered': self.answered,
+                'on_time_share': s['on_time_share'],
+                'latency_p50_ms': 1e3 * s['latency_p50_s'],
+                'latency_p99_ms': 1e3 * s['latency_p99_s'], 'vented': self.vented}
 
     def _error(self):
         return 'vented by the watchdog' if self.vented else None

@@ -114,7 +114,8 @@ def run_nodes(factories, args=None, executor='events', duration_s=None):
         for node in nodes:
             ex.add_node(node)
         deadline = None if duration_s is None else time.monotonic() + duration_s
-        spin_until(ex, context, stop=lambda: stop() or any_done(nodes), deadline=deadline)
+        finishing = [n for n in nodes if hasattr(n, 'done')]
+        spin_until(ex, context, stop=lambda: stop() or any_done(finishing), deadline=deadline)
         return 0
     except KeyboardInterrupt:
         return 0

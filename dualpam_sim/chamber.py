@@ -14,7 +14,8 @@ def pressure_rate(p, m, volume, volume_rate, mdot, params):
     """dp/dt of a chamber, Pa/s (arrays broadcast)."""
     rt = params.gas_constant_j_per_kg_k * params.temperature_k
     n = params.polytropic_n
-    return (n * (rt * mdot - p * volume_rate) + (m * rt - p * volume) / params.thermal_tau_s) / volume
+    relax = (m * rt - p * volume) / params.thermal_tau_s
+    return (n * (rt * mdot - p * volume_rate) + relax) / volume
 
 
 def mass_at_rest(p, volume, params):

@@ -10,8 +10,9 @@ Waveforms (ours; the paper shows them only as a figure), pressures in kPa gauge:
 
 - (a) from rest (both PAMs vented, angle 0): 0 -> A_k -> 0 for k = 0..cycles-1, with
   A_k = 420, 360, 300, ... kPa (``--first-amplitude-kpa``, shrinking by ``--decrement-kpa``).
-- (b) from A pre-pressurised to 420 kPa (held ``--settle-s`` first): 420 -> 420 - A_k -> 420,
-  with A_k = 400, 340, 280, ... kPa; the smallest angle recorded is taken as zero.
+- (b) from A pre-pressurised to 420 kPa (held 5 s first): 420 -> 420 - A_k -> 420 with the
+  same A_k (the first loop reaches down to atmosphere); the smallest angle recorded is taken
+  as zero.
 
 Each cycle lasts ``--period-s`` (60 s: at most 14 kPa/s, quasi-static); every protocol is run
 again at ``--slow-factor`` times the period to check that the loops do not depend on speed.
@@ -67,7 +68,7 @@ def protocols(period_s=60.0, cycles=7, first_amplitude_kpa=420.0, decrement_kpa=
               settle_s=5.0):
     """Protocols (a) and (b) with the given cycle period (s) and amplitudes (kPa)."""
     wave_a = ShrinkingTriangle(0.0, first_amplitude_kpa, period_s, cycles, decrement=decrement_kpa)
-    wave_b = ShrinkingTriangle(PRESSURE_B_START_KPA, first_amplitude_kpa - 20.0, period_s, cycles,
+    wave_b = ShrinkingTriangle(PRESSURE_B_START_KPA, first_amplitude_kpa, period_s, cycles,
                                decrement=decrement_kpa, sign=-1)
     return (Protocol('a', wave_a, 0.0, False), Protocol('b', wave_b, settle_s, True))
 
@@ -127,7 +128,8 @@ def write_csv(path, table):
         writer = csv.DictWriter(f, fieldnames=CSV_COLUMNS)
         writer.writeheader()
         for row in table:
-            writer.writerow({k: (f'{v:.6g}' if isinstance(v, float) else v) for k, v in row.items()})
+            writer.writerow({k: (f'{v:.6g}' if isinstance(v, float) else v)
+                             for k, v in row.items()})
 
 
 def plot_loops(path, record, slow_record=None):
@@ -166,7 +168,7 @@ def add_arguments(parser):
                         help='the protocols run again with period * this factor (rate check)')
     parser.add_argument('--cycles', type=int, default=7, help='pressure cycles per protocol')
     parser.add_argument('--first-amplitude-kpa', type=float, default=420.0,
-                        help='amplitude of the first cycle of (a), kPa; (b) uses 20 kPa less')
+                        help='amplitude of the first cycle of both protocols, kPa')
     parser.add_argument('--decrement-kpa', type=float, default=60.0,
                         help='amplitude decrease per cycle, kPa')
     parser.add_argument('--seed', type=int, default=0, help='plant seed (noise, variation)')
@@ -176,9 +178,9 @@ def run(args):
     """Run (a) and (b) at two speeds, write deadzones.csv and the two loop plots."""
     if not (args.period_s > 0 and args.slow_factor > 0 and args.cycles >= 1):
         raise SystemExit('characterize: need --period-s > 0, --slow-factor > 0, --cycles >= 1')
-    if not 0 < args.first_amplitude_kpa <= PRESSURE_B_START_KPA + 20.0:
+    if not 0 < args.first_amplitude_kpa <= PRESSURE_B_START_KPA:
         raise SystemExit(f'characterize: --first-amplitude-kpa must lie in (0, '
-                         f'{PRESSURE_B_START_KPA + 20.0:g}] kPa')
+                         f'{PRESSURE_B_START_KPA:g}] kPa')
     if args.first_amplitude_kpa - args.decrement_kpa * (args.cycles - 1) <= 20.0:
         raise SystemExit('characterize: the last cycle needs an amplitude above 20 kPa '
                          '(fewer --cycles or a smaller --decrement-kpa)')

@@ -1,12 +1,16 @@
 """Braid friction as Maxwell-slip elements whose slip force grows with pressure.
 
 Each muscle carries ``M`` elements in parallel, element ``i`` a spring of stiffness ``k_i``
-(N/m) in series with a Coulomb slider of slip force ``F_i = mu_i * p_ref (p_gauge / p_ref)^gamma * S / S0`` (N): the
-fibres press on the bladder with the gauge pressure over the lateral contact area ``S``, which
-grows as the muscle contracts and shrinks as it is stretched (Tondu and Lopez 2000). Between slips the
-spring deflects with the muscle's contraction displacement; once its force would exceed
-``F_i`` it slides and holds ``F_i``. The element force opposes the motion, so the muscle's net
-pull is ``F_tondu - sum_i k_i z_i``.
+(N/m) in series with a Coulomb slider of slip force (N)
+
+    F_i = mu_i * p_ref * (p_gauge / p_ref)^gamma * S / S0
+
+the fibres pressing on the bladder with the gauge pressure over the lateral contact area
+``S``, which grows as the muscle contracts and shrinks as it is stretched (Tondu and Lopez
+2000); ``gamma > 1`` as the bladder is pressed ever deeper into the braid's openings. Between
+slips the spring deflects with the muscle's contraction displacement; once its force would
+exceed ``F_i`` it slides and holds ``F_i``. The element force opposes the motion, so the
+muscle's net pull is ``F_tondu - sum_i k_i z_i``.
 
 The operator depends only on the path of displacement and pressure, never on its speed:
 rate-independent hysteresis. Because ``F_i`` grows with pressure and contraction, the reversal
@@ -36,4 +40,4 @@ def slip_update(z, dx, slip_limit):
 
 def friction_force(z, stiffness):
     """Total element force of each muscle, N: ``sum_i k_i z_i`` over the last axis."""
-    return z @ stiffness
+    return (z * stiffness).sum(axis=-1)     # not `@`: BLAS threads cost more than they save

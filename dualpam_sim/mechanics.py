@@ -29,6 +29,7 @@ def omega_update(theta_rad, omega_rad_s, pull_n, stiffness_nm_per_rad, params, h
     Semi-implicit: spring and pulls explicit, damping implicit, so any damping is stable:
     ``omega' = (omega + h (r (F_A - F_B) - k theta) / J) / (1 + h c / J)``.
     """
-    torque = params.lever_arm_m * (pull_n[..., 0] - pull_n[..., 1]) - stiffness_nm_per_rad * theta_rad
+    torque = (params.lever_arm_m * (pull_n[..., 0] - pull_n[..., 1])
+              - stiffness_nm_per_rad * theta_rad)
     h_per_j = h / params.inertia_kg_m2
     return (omega_rad_s + h_per_j * torque) / (1.0 + h_per_j * params.damping_nms_per_rad)

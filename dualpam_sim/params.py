@@ -14,7 +14,8 @@ class PlantParams:
     # --- air and supply ---------------------------------------------------------------------
     #: Atmospheric pressure, Pa (standard atmosphere).
     p_atm_pa: float = 101325.0
-    #: Supply pressure, Pa gauge (a typical lab line after the regulator, 0.6 MPa).
+    #: Supply pressure, Pa gauge (lab line regulated to 0.8 MPa, the DMSP's rated maximum;
+    #: leaves headroom above the 700 kPa pressure limit of `rig_defaults`).
     p_supply_gauge_pa: float = 800e3
     #: Air and wall temperature, K (20 degC room).
     temperature_k: float = 293.15
@@ -40,7 +41,7 @@ class PlantParams:
     #: reduced by the M5 fittings and the 4 mm tube to the muscle).
     sonic_conductance_m3_per_s_pa: float = 0.25e-8
     #: Sonic conductance of the exhaust path relative to the supply path, - (the exhaust
-    #: ports breathe through M5 silencers).
+    #: ports breathe through M5 silencers; calibrated, SPEC section 7).
     exhaust_conductance_ratio: float = 0.4
     #: ISO 6358 critical pressure ratio, - (typical spool valve: 0.3).
     critical_ratio: float = 0.3
@@ -61,7 +62,8 @@ class PlantParams:
     braid_angle_deg: float = 23.0
     #: Tondu-Lopez correction of contraction, - (k in (1 - k eps)^2, 1.1-1.4).
     tondu_k: float = 1.25
-    #: Pressure the bladder's elasticity takes before the braid pulls, Pa gauge (20-40 kPa).
+    #: Pressure the bladder's elasticity takes before the braid pulls, Pa gauge (thick-walled
+    #: bladders: 30-60 kPa).
     threshold_pressure_pa: float = 50e3
     #: Volume of tube, fittings and valve port between valve and muscle, m^3
     #: (about 0.6 m of 4 mm bore tube).
@@ -70,20 +72,22 @@ class PlantParams:
     # --- bending mechanics ---------------------------------------------------------------------
     #: Distance from the plate's neutral plane to a muscle axis, m (plate plus muscle radius).
     lever_arm_m: float = 0.007
-    #: Bending stiffness of plate and sheath, N m/rad (spring-steel plate 20 mm x 0.8 mm x
-    #: 100 mm: EI/L about 1.7; the sheath and the vented muscles add little).
+    #: Bending stiffness of plate and sheath, N m/rad (spring-steel plate 20 mm x 1.0 mm x
+    #: 150 mm: EI/L = 2.2; calibrated, SPEC section 7).
     plate_stiffness_nm_per_rad: float = 2.2
     #: Moment of inertia of the metal end about the base, kg m^2 (about 30 g at 0.1 m).
     inertia_kg_m2: float = 3e-4
-    #: Viscous damping of the bending, N m s/rad (sheath and rubber: damping ratio about 0.3).
+    #: Viscous damping of the bending, N m s/rad (rubber and fabric sheath: overdamped, lag
+    #: c/k about 0.15 s; calibrated, SPEC section 7).
     damping_nms_per_rad: float = 0.32
 
     # --- braid friction: Maxwell-slip elements per muscle ---------------------------------------
-    #: Stiffness of each pre-sliding element, N/m of muscle contraction.
+    #: Stiffness of each pre-sliding element, N/m of muscle contraction (pre-sliding
+    #: displacements of 0.05-1 mm; calibrated, SPEC section 7).
     friction_stiffness_n_per_m: tuple = (7e5, 2e5, 7e4)
     #: Slip force of each element per Pa of gauge pressure at ``friction_ref_pressure_pa`` and
     #: rest geometry, N/Pa (braid friction grows with the pressure pressing the fibres on the
-    #: bladder; Tondu and Lopez 2000).
+    #: bladder; Tondu and Lopez 2000; calibrated: about 18 % of the tension at 420 kPa).
     friction_slip_n_per_pa: tuple = (2.0e-5, 2.0e-5, 2.0e-5)
     #: Exponent of the pressure dependence of the slip force, - (1 = Coulomb with the pressure
     #: as normal load; above 1 the bladder is pressed ever deeper into the braid's openings).
@@ -117,7 +121,8 @@ class PlantParams:
                 if not (isinstance(v, (int, float)) and v == v and abs(v) != float('inf')):
                     raise ValueError(f'PlantParams.{f.name} must be finite, got {value!r}')
         if len(self.friction_stiffness_n_per_m) != len(self.friction_slip_n_per_pa):
-            raise ValueError('friction_stiffness_n_per_m and friction_slip_n_per_pa differ in length')
+            raise ValueError('friction_stiffness_n_per_m and friction_slip_n_per_pa differ '
+                             'in length')
         positive = ('p_atm_pa', 'p_supply_gauge_pa', 'temperature_k', 'gas_constant_j_per_kg_k',
                     'thermal_tau_s', 'rho_ref_kg_per_m3', 'valve_half_span_v', 'spool_tau_s',
                     'sonic_conductance_m3_per_s_pa', 'muscle_length_m', 'muscle_radius_m',

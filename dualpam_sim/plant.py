@@ -155,7 +155,8 @@ def step(state, ao_volts, params, noise):
                                      (volume_new - volume) / h, mdot, params)
         p = np.maximum(p + h * rate, d.p_floor)
         m = m + h * mdot
-        normal = hysteresis.normal_load_pa(p - params.p_atm_pa, params) * mckibben.contact_area_ratio(eps_new, params)
+        normal = (hysteresis.normal_load_pa(p - params.p_atm_pa, params)
+                  * mckibben.contact_area_ratio(eps_new, params))
         dx = params.lever_arm_m * (theta_new - theta)[:, None] * mechanics.CONTRACTION_SIGN
         z = hysteresis.slip_update(z, dx, normal[..., None] * slip_per_pa)
         theta, eps, volume = theta_new, eps_new, volume_new
@@ -201,7 +202,7 @@ class Plant:
                                      self._rng.standard_normal((self.n, 3)), self.params)
 
     def step(self, ao_volts):
-        """Apply valve volts (shape (n, 2) or (2,) broadcast) for one sample; returns AI volts (n, 3)."""
+        """One sample with valve volts (n, 2) (or (2,) for all runs); returns AI volts (n, 3)."""
         ao = np.broadcast_to(np.asarray(ao_volts, dtype=float), (self.n, 2))
         if not np.all(np.isfinite(ao)):
             raise ValueError('ao_volts must be finite')

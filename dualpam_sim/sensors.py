@@ -18,5 +18,6 @@ def analog_inputs(angle_deg, p_gauge_kpa, noise, params):
     """
     out = np.empty(noise.shape)
     out[:, 0] = scaling.angle_deg_to_volts(angle_deg + params.angle_noise_deg * noise[:, 0])
-    out[:, 1:] = scaling.pressure_kpa_to_volts(p_gauge_kpa + 1e-3 * params.pressure_noise_pa * noise[:, 1:])
+    noise_kpa = 1e-3 * params.pressure_noise_pa * noise[:, 1:]
+    out[:, 1:] = scaling.pressure_kpa_to_volts(p_gauge_kpa + noise_kpa)
     return scaling.quantize_ai(out)

@@ -18,10 +18,7 @@ import numpy as np
 
 @lru_cache(maxsize=32)
 def _constants(params):
-    b, r_lam = params.critical_ratio, params.laminar_ratio
-    x_lam = (r_lam - b) / (1.0 - b)
-    return dict(inv_1mb=1.0 / (1.0 - b), b=b, x_lam=x_lam, inv_1mrl=1.0 / (1.0 - r_lam),
-                g_supply=params.sonic_conductance_m3_per_s_pa * params.rho_ref_kg_per_m3,
+    return dict(g_supply=params.sonic_conductance_m3_per_s_pa * params.rho_ref_kg_per_m3,
                 g_exhaust=(params.sonic_conductance_m3_per_s_pa * params.rho_ref_kg_per_m3
                            * params.exhaust_conductance_ratio),
                 p_supply=params.p_atm_pa + params.p_supply_gauge_pa,
@@ -59,19 +56,15 @@ def path_openings(s, params):
 
 def flow_function(ratio, b, r_lam):
     """ISO 6358 flow function phi of the pressure ratio p_down/p_up in [0, 1] (dimensionless)."""
-    x = np.clip((ratio - b) / (1.0 - b), 0.0, (r_lam - b) / (1.0 - b))
-    return np.sqrt(1.0 - x * x) * np.minimum(1.0, (1.0 - ratio) / (1.0 - r_lam))
+    x = np.clip((ratio - b) * (1.0 / (1.0 - b)), 0.0, (r_lam - b) / (1.0 - b))
+    return np.sqrt(1.0 - x * x) * np.minimum(1.0, (1.0 - ratio) * (1.0 / (1.0 - r_lam)))
 
 
-def _phi(ratio, c):
-    x = np.clip((ratio - c['b']) * c['inv_1mb'], 0.0, c['x_lam'])
-    return np.sqrt(1.0 - x * x) * np.minimum(1.0, (1.0 - ratio) * c['inv_1mrl'])
-
-
-def _flow(g, p_1, p_2, c):
+def _flow(g, p_1, p_2, params):
     hi = np.maximum(p_1, p_2)
     lo = (p_1 + p_2) - hi
-    return np.copysign(g * hi * _phi(lo / hi, c), p_1 - p_2)
+    phi = flow_function(lo / hi, params.critical_ratio, params.laminar_ratio)
+    return np.copysign(g * hi * phi, p_1 - p_2)
 
 
 def mass_flow(conductance, p_1, p_2, params):
@@ -79,12 +72,12 @@ def mass_flow(conductance, p_1, p_2, params):
 
     ``conductance`` is the sonic conductance of the path, m^3/(s Pa); pressures in Pa absolute.
     """
-    return _flow(conductance * params.rho_ref_kg_per_m3, p_1, p_2, _constants(params))
+    return _flow(conductance * params.rho_ref_kg_per_m3, p_1, p_2, params)
 
 
 def valve_mass_flow(s, p_chamber, params):
     """Net mass flow into a chamber through the valve at spool position ``s``, kg/s."""
     c = _constants(params)
     open_supply, open_exhaust = path_openings(s, params)
-    return (_flow(c['g_supply'] * open_supply, c['p_supply'], p_chamber, c)
-            - _flow(c['g_exhaust'] * open_exhaust, p_chamber, params.p_atm_pa, c))
+    return (_flow(c['g_supply'] * open_supply, c['p_supply'], p_chamber, params)
+            - _flow(c['g_exhaust'] * open_exhaust, p_chamber, params.p_atm_pa, params))

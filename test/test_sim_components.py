@@ -75,7 +75,8 @@ def test_tondu_lopez_force_hand_computed():
     assert mckibben.force_n(p, 0.0, P) == pytest.approx(at_rest)
     eps = 0.05
     shape = 3 / math.tan(a0) ** 2 * (1 - P.tondu_k * eps) ** 2 - 1 / math.sin(a0) ** 2
-    assert mckibben.force_n(p, eps, P) == pytest.approx(area * (p - P.threshold_pressure_pa) * shape)
+    expected = area * (p - P.threshold_pressure_pa) * shape
+    assert mckibben.force_n(p, eps, P) == pytest.approx(expected)
     assert mckibben.force_n(P.threshold_pressure_pa * 0.5, 0.0, P) == 0.0
     assert mckibben.force_n(p, 0.5, P) == 0.0                  # past maximal contraction
 
@@ -107,8 +108,8 @@ def test_maxwell_slip_sticks_then_slides_and_is_rate_independent():
     z_fine = np.zeros((1, 2))
     for dx in np.diff(path):
         z_fine = hysteresis.slip_update(z_fine, np.array([dx]), limit)
-    z_coarse = hysteresis.slip_update(hysteresis.slip_update(np.zeros((1, 2)), np.array([5e-4]), limit),
-                                      np.array([-4e-4]), limit)
+    z_coarse = hysteresis.slip_update(np.zeros((1, 2)), np.array([5e-4]), limit)
+    z_coarse = hysteresis.slip_update(z_coarse, np.array([-4e-4]), limit)
     assert_allclose(z_fine, z_coarse, atol=1e-15)
 
 

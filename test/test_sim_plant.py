@@ -151,7 +151,8 @@ def test_static_angle_matches_force_balance_without_friction():
     lo, hi = 0.0, 2.0                                 # bisection on r F(p, r th / L) = k th
     for _ in range(60):
         mid = 0.5 * (lo + hi)
-        torque = (params.lever_arm_m * mckibben.force_n(p_gauge, params.lever_arm_m * mid / params.muscle_length_m, params)
+        eps = params.lever_arm_m * mid / params.muscle_length_m
+        torque = (params.lever_arm_m * mckibben.force_n(p_gauge, eps, params)
                   - params.plate_stiffness_nm_per_rad * plant.state.stiffness_scale[0] * mid)
         lo, hi = (mid, hi) if torque > 0 else (lo, mid)
     assert plant.state.angle_deg[0] == pytest.approx(math.degrees(lo), abs=0.05)

@@ -1,0 +1,111 @@
+"""Characterisation on the simulated plant shows the hysteresis trends of SPEC section 2.
+
+Protocols (a) and (b) at a 16 s cycle (quasi-static for this plant: its mechanical lag is
+about 0.15 s), and (a) again at 32 s for rate independence; one vectorised run (~15 s).
+"""
+import argparse
+import csv
+
+import numpy as np
+import pytest
+
+from dualpam_sim import characterize
+
+PERIOD_S = 16.0
+
+
+@pytest.fixture(scope='module')
+def records():
+    fast = characterize.protocols(PERIOD_S)
+    slow_a = characterize.protocols(2 * PERIOD_S, cycles=3)[0]
+    recs = characterize.run_protocols(fast + (slow_a,), seed=0)
+    return {'a': recs[0], 'b': recs[1], 'a_slow': recs[2]}
+
+
+def widths(record, key):
+    return np.array([getattr(lp, key) for lp in record.zones.loops])
+
+
+def test_every_cycle_is_one_loop_and_the_plate_starts_straight(records):
+    for name in ('a', 'b'):
+        assert len(records[name].zones.loops) == 7
+    assert abs(records['a'].angle_deg[0]) < 0.2
+    assert records['b'].angle_deg.min() == 0.0                 # (b): smallest angle is zero
+
+
+def test_a_top_dead_zones_widen_with_bending(records):
+    loops = records['a'].zones.loops
+    bending = np.array([lp.theta_max_deg for lp in loops])
+    top = widths(records['a'], 'top_width_kpa')
+    order = np.argsort(bending)
+    assert np.all(np.diff(top[order]) > 0), (bending, top)
+    assert top.max() > 50.0 and top[order][0] < 0.2 * top.max()
+
+
+def test_b_bottom_dead_zones_widen_as_bending_decreases_and_at_high_pressure(records):
+    """SPEC 2: in (b) the bottom zones grow as bending decreases; at highly pressurised
+    states they also grow with bending, most of the loop becoming dead-zone."""
+    loops = records['b'].zones.loops
+    bottom = widths(records['b'], 'bottom_width_kpa')
+    span = np.array([lp.p_max_kpa - lp.p_min_kpa for lp in loops])
+    bending = np.array([lp.theta_min_deg for lp in loops])
+    assert np.all(np.diff(bending) > 0)                         # later loops stay more bent
+    assert bottom[0] > 2.0 * bottom[1]                          # least bending: widest
+    fraction = bottom[1:5] / span[1:5]
+    assert np.all(np.diff(fraction) > 0), fraction              # more bent: more of the loop
+
+
+def test_loops_are_asymmetric(records):
+    """The two ends of a loop differ: in the largest loops, and in how they change with size."""
+    for name in ('a', 'b'):
+        top = widths(records[name], 'top_width_kpa')
+        bottom = widths(records[name], 'bottom_width_kpa')
+        assert abs(top[0] - bottom[0]) > 0.3 * max(top[0], bottom[0]), (name, top, bottom)
+    top = widths(records['a'], 'top_width_kpa')[:6]
+    bottom = widths(records['a'], 'bottom_width_kpa')[:6]
+    assert top.max() / top.min() > 5.0 and bottom.max() / bottom.min() < 1.5
+
+
+def branch_angle(record, loop, pressures):
+    """Angle on the falling branch of a loop of (a), interpolated at `pressures` (kPa)."""
+    lp = record.zones.loops[loop]
+    top = lp.start + int(np.argmax(record.p_kpa[lp.start:lp.stop + 1]))
+    p = record.p_kpa[top:lp.stop + 1][::-1]
+    th = record.angle_deg[top:lp.stop + 1][::-1]
+    keep = np.concatenate([[True], np.diff(np.maximum.accumulate(p)) > 0])
+    return np.interp(pressures, np.maximum.accumulate(p)[keep], th[keep])
+
+
+def test_hysteresis_is_rate_independent(records):
+    fast, slow = records['a'], records['a_slow']
+    for loop in range(3):
+        assert widths(slow, 'top_width_kpa')[loop] == pytest.approx(
+            widths(fast, 'top_width_kpa')[loop], rel=0.08)
+        p_max = min(fast.zones.loops[loop].p_max_kpa, slow.zones.loops[loop].p_max_kpa)
+        pressures = np.linspace(80.0, p_max - 10.0, 50)
+        diff = branch_angle(fast, loop, pressures) - branch_angle(slow, loop, pressures)
+        assert np.max(np.abs(diff)) < 1.0                       # same loop at half the speed
+
+
+def test_cli_writes_csv_and_plots(tmp_path):
+    parser = argparse.ArgumentParser()
+    characterize.add_arguments(parser)
+    args = parser.parse_args(['--out', str(tmp_path), '--period-s', '4', '--cycles', '2',
+                              '--decrement-kpa', '150', '--slow-factor', '1.5'])
+    assert characterize.run(args) == 0
+    with open(tmp_path / 'deadzones.csv', newline='') as f:
+        rows = list(csv.DictReader(f))
+    assert tuple(rows[0].keys()) == characterize.CSV_COLUMNS
+    assert sorted({(r['protocol'], float(r['period_s'])) for r in rows}) == [
+        ('a', 4.0), ('a', 6.0), ('b', 4.0), ('b', 6.0)]
+    assert all(float(r['top_width_kpa']) >= 0 and float(r['bottom_width_kpa']) >= 0 for r in rows)
+    for name in ('loops_a.png', 'loops_b.png'):
+        assert (tmp_path / name).read_bytes()[:8] == b'\x89PNG\r\n\x1a\n'
+
+
+def test_cli_refuses_a_last_cycle_without_amplitude(tmp_path):
+    parser = argparse.ArgumentParser()
+    characterize.add_arguments(parser)
+    args = parser.parse_args(['--out', str(tmp_path), '--cycles', '8', '--decrement-kpa', '60'])
+    with pytest.raises(SystemExit, match='last cycle'):
+        characterize.run(args)

@@ -1,0 +1,67 @@
+"""The reference node: one value per sample at the sample's time, started at launch or by
+``~/start``; and the 1 Hz diagnostics every node publishes."""
+import math
+import time
+
+import rclpy
+from diagnostic_msgs.msg import DiagnosticArray
+from rclpy.parameter import Parameter
+from sensor_msgs.msg import JointState
+from std_srvs.srv import Trigger
+
+from dualpam_control.reference_node import ReferenceNode
+from dualpam_drivers import wire
+from dualpam_drivers.ros_runtime import diagnostic_values, make_executor
+
+T_NS = 2_000_000
+
+
+def test_reference_holds_until_start_then_follows_the_sinusoid():
+    context = rclpy.Context()
+    rclpy.init(context=context)
+    try:
+        ex = make_executor('events', context)
+        ref = ReferenceNode(context=context, parameter_overrides=[
+            Parameter('autostart', value=False), Parameter('period_s', value=1.0),
+            Parameter('lockstep', value=True)])
+        probe = rclpy.create_node('probe', context=context)
+        got, diags = {}, []
+        probe.create_subscription(JointState, wire.REFERENCE, lambda m: got.__setitem__(
+            wire.stamp_ns(m.header), m.position[0]), wire.sample_sub_qos(True))
+        probe.create_subscription(DiagnosticArray, '/diagnostics', diags.append, 10)
+        samples = probe.create_publisher(JointState, wire.JOINT_STATES, wire.SAMPLE_PUB_QOS)
+        start = probe.create_client(Trigger, '/reference/start')
+        for n in (ref, probe):
+            ex.add_node(n)
+
+        def spin_until(pred, timeout_s=5.0):
+            end = time.monotonic() + timeout_s
+            while not pred() and time.monotonic() < end:
+                ex.spin_once(timeout_sec=0.01)
+            return pred()
+
+        assert spin_until(lambda: samples.get_subscription_count() >= 1
+                          and start.service_is_ready())
+
+        def sample(k):
+            samples.publish(wire.joint_state(k * T_NS, ('bend',), (0.0,)))
+            assert spin_until(lambda: k * T_NS in got)
+
+        for k in range(3):                      # not started: the t = 0 value, 30 deg
+            sample(k)
+            assert math.isclose(got[k * T_NS], math.radians(30.0))
+        future = start.call_async(Trigger.Request())
+        assert spin_until(future.done) and future.result().success
+        for k in (3, 4, 3 + 125):               # started at sample 3: t = (k - 3) * 2 ms
+            sample(k)
+            t = (k - 3) * 0.002
+            expected = 30.0 + 20.0 * math.sin(2 * math.pi * t / 1.0)
+            assert math.isclose(got[k * T_NS], math.radians(expected), rel_tol=1e-12)
+        assert math.isclose(got[128 * T_NS], math.radians(50.0), rel_tol=1e-9)  # quarter period
+        def reports():
+            return [diagnostic_values(s) for d in diags for s in d.status if s.name == '/reference']
+        assert spin_until(lambda: any(v['cycles'] == 6 for v in reports()), timeout_s=3.0)
+        for key in ('rate_hz', 'compute_mean_us', 'compute_max_us', 'input_age_mean_ms'):
+            assert key in reports()[-1]
+    finally:
+        rclpy.try_shutdown(context=context)
