@@ -170,10 +170,10 @@ def run_single(probe, rate, seconds, warmup, lockstep=False, rt_priority=0):
         f.write('/daq_driver:\n  ros__parameters:\n'
                 f'    statistics_skip_samples: {dict(opts.overrides)["statistics_skip_samples"]}\n')
         extra = f.name
-    cmd = ['chrt', '--fifo', str(rt_priority)] if rt_priority else []
-    cmd += [sys.executable, '-m', 'dualpam_control.cli', 'sim', '--single-process',
+    cmd = [sys.executable, '-m', 'dualpam_control.cli', 'sim', '--single-process',
            '--duration', str(opts.duration_s), '--rate', str(rate),
-           '--params-file', default_params_file(), '--params-file', extra]
+           '--params-file', default_params_file(), '--params-file', extra,
+           '--rt-priority', str(rt_priority)]
     if lockstep:
         cmd.append('--lockstep')
     env = dict(os.environ)

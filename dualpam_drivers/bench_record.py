@@ -13,6 +13,7 @@ import math
 import os
 import shlex
 import signal
+import struct
 import subprocess
 import sys
 import tempfile
@@ -109,10 +110,27 @@ def _rss_mb(pid):
     return math.nan
 
 
-def _stamps(bag, topic):
-    """``(log_times_ns, header_stamps_ns)`` of a stamped topic."""
-    pairs = [(t, wire.stamp_ns(m.header)) for t, m in bag.decoded(topic)]
-    return np.array(pairs, dtype=np.int64).reshape(-1, 2).T
+def _header_stamp_ns(data):
+    """Header stamp of a little-endian CDR message that starts with std_msgs/Header, ns.
+
+    (The CDR payload begins after 4 encapsulation bytes with the stamp's int32 sec and
+    uint32 nanosec; reading them directly avoids deserialising millions of messages.)
+    """
+    sec, nanosec = struct.unpack_from('<iI', data, 4)
+    return sec * 1_000_000_000 + nanosec
+
+
+def scan_bag(bag, stamped_topics):
+    """One pass over the raw messages: per topic sequence numbers, and for `stamped_topics`
+    the log times and header stamps.  Returns ``(sequences, log_ns, stamp_ns)`` dicts."""
+    seqs, logs, stamps = {}, {}, {}
+    for raw in bag.messages():
+        seqs.setdefault(raw.topic, []).append(raw.sequence)
+        if raw.topic in stamped_topics:
+            logs.setdefault(raw.topic, []).append(raw.log_time_ns)
+            stamps.setdefault(raw.topic, []).append(_header_stamp_ns(raw.data))
+    as_array = (lambda d: {k: np.asarray(v, dtype=np.int64) for k, v in d.items()})
+    return as_array(seqs), as_array(logs), as_array(stamps)
 
 
 def _stamp_gaps(stamps_ns, rate_hz):
@@ -123,25 +141,26 @@ def _stamp_gaps(stamps_ns, rate_hz):
     return int(np.sum(np.round(steps[steps > 1.5]) - 1))
 
 
-def sequence_gaps(bag):
+def sequence_gaps(sequences):
     """Per topic, messages missing between the first and last publisher sequence number.
 
     The middleware numbers each publisher's messages; with one publisher per topic (the
     graph's case) a gap is a message published but not recorded.
     """
-    seqs = {}
-    for raw in bag.messages():
-        seqs.setdefault(raw.topic, []).append(raw.sequence)
     gaps = {}
-    for topic, values in seqs.items():
+    for topic, values in sequences.items():
         unique = np.unique(values)
         gaps[topic] = int(unique[-1] - unique[0] + 1 - len(unique)) if len(unique) else 0
     return gaps
 
 
 def live(duration_s, out_dir, synthetic=True, graph_cmd=None, rate_hz=SAMPLE_RATE_HZ,
-         depth=10, warmup_s=3.0):
-    """Run the live benchmark; returns a dict of results."""
+         depth=10, warmup_s=3.0, report=None):
+    """Run the live benchmark; returns a dict of results.
+
+    ``report(results)``, if given, is called with the CPU and memory results as soon as the
+    recording ended, before the bag is analysed.
+    """
     domain = os.environ.get('ROS_DOMAIN_ID') or str(150 + os.getpid() % 50)
     package_root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
     env = dict(os.environ, ROS_DOMAIN_ID=domain, ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST',
@@ -186,21 +205,21 @@ def live(duration_s, out_dir, synthetic=True, graph_cmd=None, rate_hz=SAMPLE_RAT
         half = rss[len(rss) // 2:]
         t, m = np.array(half).T
         results['rss_slope_mb_per_min'] = float(np.polyfit(t, m, 1)[0] * 60.0)
-    gaps, latency_ms = {}, []
+    results['load_average'] = os.getloadavg()
+    if report is not None:
+        report(results)
     with open_bag(bag_dir) as bag:
         recorded = {t.name: t.message_count for t in bag.topics.values()}
-        for name, topic in bag.topics.items():
-            if topic.type in ('sensor_msgs/msg/JointState', 'sensor_msgs/msg/FluidPressure'):
-                log_ns, stamp_ns = _stamps(bag, name)
-                gaps[name] = _stamp_gaps(stamp_ns, rate_hz)
-                latency_ms.append((log_ns - stamp_ns) / 1e6)
-        results['sequence_gaps'] = sequence_gaps(bag)
+        stamped = {name for name, t in bag.topics.items() if t.type in (
+            'sensor_msgs/msg/JointState', 'sensor_msgs/msg/FluidPressure')}
+        sequences, log_ns, stamp_ns = scan_bag(bag, stamped)
+    results['sequence_gaps'] = sequence_gaps(sequences)
     results['recorded'] = recorded
-    results['stamp_gaps'] = gaps
-    if latency_ms:
-        lat = np.concatenate(latency_ms)
+    results['stamp_gaps'] = {t: _stamp_gaps(stamp_ns[t], rate_hz) for t in stamp_ns}
+    if log_ns:
+        lat = np.concatenate([(log_ns[t] - stamp_ns[t]) / 1e6 for t in log_ns])
         results['latency_ms'] = {q: float(np.percentile(lat, q)) for q in (50, 99, 100)}
-    results['load_average'] = os.getloadavg()
+
     results['published_per_topic'] = published
     return results
 
@@ -260,16 +279,16 @@ def run(args):
     os.makedirs(out, exist_ok=True)
     synthetic = args.synthetic or not args.graph_cmd
     res = live(args.duration_s, out, synthetic=synthetic, graph_cmd=args.graph_cmd,
-               rate_hz=args.rate_hz, depth=args.publisher_depth)
+               rate_hz=args.rate_hz, depth=args.publisher_depth, report=_print_usage)
     total = sum(res['recorded'].values())
-    print(f'live: {len(res["recorded"])} topics, {total:,} messages recorded in '
-          f'{res["duration_s"]:.0f} s measured ({total / res["duration_s"]:,.0f} msg/s incl. '
-          f'warm-up and tail)')
+    print(f'live: {len(res["recorded"])} topics, {total:,} messages recorded '
+          f'({total / res["duration_s"]:,.0f} msg/s over the measured {res["duration_s"]:.0f} s, '
+          'warm-up and tail included)')
     if res['published_per_topic'] is not None:
         dropped = {t: res['published_per_topic'] - n for t, n in res['recorded'].items()
                    if t in graph_topics()}
-        print(f'published per topic: {res["published_per_topic"]:,}; dropped per topic: '
-              f'{dropped}')
+        print(f'published per topic: {res["published_per_topic"]:,}; published - recorded per '
+              f'topic: {dropped}')
         ok &= not any(dropped.values())
     seq = {t: n for t, n in res['sequence_gaps'].items() if t in graph_topics()}
     print(f'published but not recorded (publisher sequence gaps), total {sum(seq.values())}: '
@@ -281,21 +300,17 @@ def run(args):
         lat = res['latency_ms']
         print(f'publish-to-receive latency (log time - header stamp): p50 {lat[50]:.2f} ms, '
               f'p99 {lat[99]:.2f} ms, max {lat[100]:.1f} ms')
-    print('load average over 1/5/15 min at the end: '
-          + ', '.join(f'{x:.2f}' for x in res['load_average']))
-    print(f'recorder CPU: {res["cpu_percent_of_core"]:.1f} % of one core')
-    rss = [m for _, m in res['rss_mb']]
-    if rss:
-        print(f'recorder RSS: start {rss[0]:.1f} MB, end {rss[-1]:.1f} MB, max {max(rss):.1f} MB,'
-              f' second-half slope {res.get("rss_slope_mb_per_min", math.nan):+.2f} MB/min')
     print(f'bag: {res["bag"]}')
     return 0 if ok else 1
 
 
-if __name__ == '__main__':
-    # Internal: the synthetic publisher process of the live benchmark.
-    _parser = argparse.ArgumentParser(description='bench record: synthetic graph publishers')
-    _parser.add_argument('--publish', nargs=3, type=float,
-                         metavar=('DURATION_S', 'RATE_HZ', 'DEPTH'), required=True)
-    _args = _parser.parse_args()
-    publish_graph_topics(*_args.publish)
+def _print_usage(res):
+    print(f'recorder CPU: {res["cpu_percent_of_core"]:.1f} % of one core over '
+          f'{res["duration_s"]:.0f} s', flush=True)
+    rss = [m for _, m in res['rss_mb']]
+    if rss:
+        print(f'recorder RSS: start {rss[0]:.1f} MB, end {rss[-1]:.1f} MB, max {max(rss):.1f} MB,'
+              f' second-half slope {res.get("rss_slope_mb_per_min", math.nan):+.2f} MB/min',
+              flush=True)
+    print('load average over 1/5/15 min at the end: '
+          + ', '.join(f'{x:.2f}' for x in res['load_average']), flush=True)

@@ -79,7 +79,7 @@ def any_done(nodes):
     return any(getattr(node, 'done', False) for node in nodes)
 
 
-def run_nodes(factories, args=None, executor='events', duration_s=None):
+def run_nodes(factories, args=None, executor='events', duration_s=None, report=None):
     """The body of a node executable's ``main()``; returns the exit code.
 
     Parameters
@@ -92,6 +92,8 @@ def run_nodes(factories, args=None, executor='events', duration_s=None):
         One of `EXECUTORS`.
     duration_s : float, optional
         Stop after this many seconds of wall time (None: until a signal).
+    report : callable, optional
+        ``report(nodes)`` after the loop ends, before the nodes close (e.g. print a summary).
 
     The loop also ends when a node's ``done`` attribute turns true (the plant after its
     `duration_s`).  Every node's ``close()`` (if it has one) runs before the node is
@@ -116,6 +118,8 @@ def run_nodes(factories, args=None, executor='events', duration_s=None):
         deadline = None if duration_s is None else time.monotonic() + duration_s
         finishing = [n for n in nodes if hasattr(n, 'done')]
         spin_until(ex, context, stop=lambda: stop() or any_done(finishing), deadline=deadline)
+        if report is not None:
+            report(nodes)
         return 0
     except KeyboardInterrupt:
         return 0

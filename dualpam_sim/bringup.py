@@ -201,8 +201,9 @@ def add_arguments(parser):
     parser.add_argument('--executor', choices=('events', 'single'), default='events',
                         help='executor for --single-process')
     parser.add_argument('--rt-priority', type=int, default=0, metavar='N',
-                        help='run plant, daq_driver and the pressure loops with SCHED_FIFO '
-                             'priority N (1-99, needs the right to; 0: normal scheduling)')
+                        help='SCHED_FIFO priority N (1-99, needs the right to) for plant, '
+                             'daq_driver and the pressure loops, or for the whole process with '
+                             '--single-process; 0: normal scheduling')
 
 
 def options_from_args(args):
@@ -216,10 +217,24 @@ def run(args):
     options = options_from_args(args)
     if args.single_process:
         from dualpam_drivers.ros_runtime import run_nodes
+        if options.rt_priority:          # before rclpy starts its threads: they inherit it
+            os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(options.rt_priority))
         t0 = time.monotonic()
-        code = run_nodes(node_factories(options), args=[], executor=options.executor)
-        print(f'dualpam sim: stopped after {time.monotonic() - t0:.1f} s wall time')
-        return code
+
+        def report(nodes):
+            plant, driver = nodes[0], nodes[1]
+            wall = time.monotonic() - t0
+            s = driver.latency_summary()
+            print(f'dualpam sim: {plant.k + 1} samples ({(plant.k + 1) * plant.period_ns * 1e-9:.1f}'
+                  f' s) in {wall:.1f} s wall time; driver: {s["answered"]} answered, '
+                  f'{100 * s["on_time_share"]:.1f} % within the period, latency p50 '
+                  f'{1e3 * s["latency_p50_s"]:.2f} ms, p99 {1e3 * s["latency_p99_s"]:.2f} ms')
+            for node in nodes:
+                if node.monitor.total_faults:
+                    print(f'  {node.get_fully_qualified_name()}: '
+                          f'{dict(node.monitor.total_faults)}')
+        return run_nodes(node_factories(options), args=[], executor=options.executor,
+                         report=report)
     with ProcessGraph(options) as graph:
         try:
             if options.duration_s:
