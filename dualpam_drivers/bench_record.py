@@ -12,6 +12,7 @@ import argparse
 import math
 import os
 import shlex
+import shutil
 import signal
 import struct
 import subprocess
@@ -161,44 +162,56 @@ def live(duration_s, out_dir, synthetic=True, graph_cmd=None, rate_hz=SAMPLE_RAT
     ``report(results)``, if given, is called with the CPU and memory results as soon as the
     recording ended, before the bag is analysed.
     """
-    domain = os.environ.get('ROS_DOMAIN_ID') or str(150 + os.getpid() % 50)
+    # A domain of this run's own, inside 0-101 (higher ids can collide with Linux's ephemeral
+    # ports).
+    domain = os.environ.get('ROS_DOMAIN_ID') or str(20 + os.getpid() % 80)
     package_root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
     env = dict(os.environ, ROS_DOMAIN_ID=domain, ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST',
                PYTHONPATH=os.pathsep.join(
                    p for p in (package_root, os.environ.get('PYTHONPATH')) if p))
     bag_dir = os.path.join(out_dir, 'bench_bag')
-    publisher = graph = None
-    if graph_cmd:
-        graph = subprocess.Popen(shlex.split(graph_cmd), env=env, stdout=subprocess.DEVNULL,
-                                 stderr=subprocess.DEVNULL)
-    recorder = subprocess.Popen(
-        [sys.executable, '-m', 'dualpam_drivers.recorder_node', '--ros-args',
-         '-p', f'output:={bag_dir}', '-p', 'exclude_regex:=^/(rosout|parameter_events)$'],
-        env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-    if synthetic:     # the publishers start once the recorder subscribed to every topic
-        publisher = subprocess.Popen(
-            [sys.executable, '-m', 'dualpam_drivers.bench_record', '--publish',
-             str(duration_s + warmup_s + 1.0), str(rate_hz), str(depth)],
-            env=env, stdout=subprocess.PIPE, text=True)
-        if publisher.stdout.readline().strip() != 'publishing':
-            raise RuntimeError('the synthetic publishers did not start')
-    time.sleep(warmup_s)
-    t0, cpu0 = time.monotonic(), _cpu_s(recorder.pid)
-    rss = []
-    while time.monotonic() - t0 < duration_s and recorder.poll() is None:
-        rss.append((time.monotonic() - t0, _rss_mb(recorder.pid)))
-        time.sleep(1.0)
-    wall, cpu = time.monotonic() - t0, _cpu_s(recorder.pid) - cpu0
-    published = None
-    if publisher is not None:
-        published = int(publisher.stdout.readline())
-        publisher.wait(60)
-    if graph is not None:
-        graph.send_signal(signal.SIGINT)
-        graph.wait(30)
-    time.sleep(0.5)
-    recorder.send_signal(signal.SIGINT)
-    recorder.wait(60)
+    publisher = graph = recorder = None
+    try:
+        if graph_cmd:
+            graph = subprocess.Popen(shlex.split(graph_cmd), env=env, stdout=subprocess.DEVNULL,
+                                     stderr=subprocess.DEVNULL)
+        recorder = subprocess.Popen(
+            [sys.executable, '-m', 'dualpam_drivers.recorder_node', '--ros-args',
+             '-p', f'output:={bag_dir}', '-p', 'exclude_regex:=^/(rosout|parameter_events)$'],
+            env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        if synthetic:     # the publishers start once the recorder subscribed to every topic
+            publisher = subprocess.Popen(
+                [sys.executable, '-m', 'dualpam_drivers.bench_record', '--publish',
+                 str(duration_s + warmup_s + 1.0), str(rate_hz), str(depth)],
+                env=env, stdout=subprocess.PIPE, text=True)
+            if publisher.stdout.readline().strip() != 'publishing':
+                raise RuntimeError('the synthetic publishers did not start')
+        time.sleep(warmup_s)
+        t0, cpu0 = time.monotonic(), _cpu_s(recorder.pid)
+        rss = []
+        while time.monotonic() - t0 < duration_s and recorder.poll() is None:
+            rss.append((time.monotonic() - t0, _rss_mb(recorder.pid)))
+            time.sleep(1.0)
+        wall, cpu = time.monotonic() - t0, _cpu_s(recorder.pid) - cpu0
+        published = None
+        if publisher is not None:
+            published = int(publisher.stdout.readline())
+            publisher.wait(60)
+        if graph is not None:
+            graph.send_signal(signal.SIGINT)
+            graph.wait(30)
+        time.sleep(0.5)
+        recorder.send_signal(signal.SIGINT)
+        recorder.wait(60)
+    finally:   # never leave a child running, also when something above failed
+        for child in (publisher, graph, recorder):
+            if child is not None and child.poll() is None:
+                child.send_signal(signal.SIGINT)
+                try:
+                    child.wait(20)
+                except subprocess.TimeoutExpired:
+                    child.kill()
+                    child.wait()
     results = {'duration_s': wall, 'cpu_percent_of_core': 100.0 * cpu / wall,
                'rss_mb': rss, 'bag': bag_dir}
     if len(rss) >= 4:
@@ -219,7 +232,6 @@ def live(duration_s, out_dir, synthetic=True, graph_cmd=None, rate_hz=SAMPLE_RAT
     if log_ns:
         lat = np.concatenate([(log_ns[t] - stamp_ns[t]) / 1e6 for t in log_ns])
         results['latency_ms'] = {q: float(np.percentile(lat, q)) for q in (50, 99, 100)}
-
     results['published_per_topic'] = published
     return results
 
@@ -261,7 +273,8 @@ def add_arguments(parser):
                         help='messages written in the offline throughput test (0 = skip)')
     parser.add_argument('--skip-live', action='store_true', help='offline test only')
     parser.add_argument('--out', default=None,
-                        help='directory for the bench bag (default: a temporary one)')
+                        help='keep the bench bag in this directory (default: a temporary '
+                        'directory, deleted at the end)')
 
 
 def run(args):
@@ -300,7 +313,10 @@ def run(args):
         lat = res['latency_ms']
         print(f'publish-to-receive latency (log time - header stamp): p50 {lat[50]:.2f} ms, '
               f'p99 {lat[99]:.2f} ms, max {lat[100]:.1f} ms')
-    print(f'bag: {res["bag"]}')
+    if args.out:
+        print(f'bag: {res["bag"]}')
+    else:
+        shutil.rmtree(out, ignore_errors=True)   # ~200 MB per 10 min; --out keeps it
     return 0 if ok else 1
 
 

@@ -1,9 +1,10 @@
 """Running dualpam nodes: executor choice, the spin loop, a node's ``main()``, diagnostics.
 
 Executors (measured, doc/graph.md): rclpy's `SingleThreadedExecutor` rebuilds its wait set for
-every callback (~300 us CPU each); `rclpy.experimental.EventsExecutor` dispatches from a
-queue (~80 us), but its ``spin()`` busy-loops without dispatching in this build, so `spin_until`
-calls ``spin_once(timeout_sec=...)`` in a loop, which works for both.
+every callback (~300 us CPU each; the lockstep graph in one process: 5.2-5.8 ms per sample);
+`rclpy.experimental.EventsExecutor` dispatches from a queue (~80 us; 1.5 ms per sample), but
+its ``spin()`` busy-loops without dispatching in this build, so `spin_until` calls
+``spin_once(timeout_sec=...)`` in a loop, which works for both.
 
 Signals: `run_nodes` initialises rclpy without its own signal handlers and installs handlers
 for SIGINT and SIGTERM that only stop the loop; the context is still valid afterwards, so a
@@ -54,13 +55,10 @@ def spin_until(executor, context, stop=None, deadline=None, timeout_s=SPIN_TIMEO
 
 
 class StopRequest:
-    """Set by SIGINT/SIGTERM (see `install`); truthy once a stop was requested."""
+    """Set by SIGINT/SIGTERM (see `install`); calling it says whether a stop was requested."""
 
     def __init__(self):
         self.signal = None
-
-    def __bool__(self):
-        return self.signal is not None
 
     def __call__(self):
         return self.signal is not None
@@ -120,8 +118,6 @@ def run_nodes(factories, args=None, executor='events', duration_s=None, report=N
         spin_until(ex, context, stop=lambda: stop() or any_done(finishing), deadline=deadline)
         if report is not None:
             report(nodes)
-        return 0
-    except KeyboardInterrupt:
         return 0
     finally:
         for node in reversed(nodes):

@@ -132,21 +132,23 @@ def node_command(exe, module, ns, options, python=sys.executable):
 class ProcessGraph:
     """The graph as one process per node; a context manager that stops them all on exit.
 
-    `stop()` sends SIGINT (each node shuts down cleanly, the driver vents), then kills what
-    is left after `grace_s`.
+    `extra` (``{name: argv}``) starts more processes beside the graph (a recorder, say),
+    with the same environment.  `stop()` sends SIGINT (each node shuts down cleanly, the
+    driver vents), then kills what is left after `grace_s`.
     """
 
-    def __init__(self, options, env=None, stdout=None, stderr=None, cwd=None):
+    def __init__(self, options, env=None, stdout=None, stderr=None, cwd=None, extra=None):
         self.options = options
         self.procs = {}
         env = dict(os.environ if env is None else env)
         src = str(Path(__file__).resolve().parents[1])
         env['PYTHONPATH'] = src + os.pathsep + env.get('PYTHONPATH', '')
-        for exe, module, ns in GRAPH:
-            name = exe if ns == '/' else f'{ns.strip("/")}/{exe}'
-            self.procs[name] = subprocess.Popen(
-                node_command(exe, module, ns, options), env=env, stdout=stdout,
-                stderr=stderr, cwd=cwd)
+        commands = {(exe if ns == '/' else f'{ns.strip("/")}/{exe}'):
+                    node_command(exe, module, ns, options) for exe, module, ns in GRAPH}
+        commands.update(extra or {})
+        for name, argv in commands.items():
+            self.procs[name] = subprocess.Popen(argv, env=env, stdout=stdout, stderr=stderr,
+                                                cwd=cwd)
 
     def __enter__(self):
         return self

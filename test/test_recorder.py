@@ -242,7 +242,7 @@ def test_reindex_command(tmp_path, capsys):
             writer.write(ch, TYPESTORE.serialize_cdr(TYPESTORE.types['std_msgs/msg/Float64'](
                 data=float(i)), 'std_msgs/msg/Float64'), 1000 + i)
     mcap_path = tmp_path / 'bag' / 'bag_0.mcap'
-    os.truncate(mcap_path, os.path.getsize(mcap_path) - 2000)
+    os.truncate(mcap_path, os.path.getsize(mcap_path) * 6 // 10)
     with pytest.raises(SystemExit) as exit_:
         main(['recorder', '--reindex', str(tmp_path / 'bag')])
     assert exit_.value.code == 0
