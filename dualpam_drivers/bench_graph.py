@@ -46,8 +46,9 @@ def add_arguments(parser):
     parser.add_argument('--lockstep-duration', type=float, default=10.0, metavar='S',
                         help='simulated seconds of each lockstep run, s')
     parser.add_argument('--rt-priority', type=int, default=0, metavar='N',
-                        help='SCHED_FIFO priority of plant, driver and pressure loops in the '
-                             'separate-process runs (0: normal scheduling)')
+                        help='SCHED_FIFO priority of plant, driver and pressure loops '
+                             '(separate processes) and of the whole graph (single process) in '
+                             'the real-time runs; 0: normal scheduling')
 
 
 def proc_usage(pid):

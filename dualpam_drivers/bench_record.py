@@ -330,3 +330,12 @@ def _print_usage(res):
               flush=True)
     print('load average over 1/5/15 min at the end: '
           + ', '.join(f'{x:.2f}' for x in res['load_average']), flush=True)
+
+
+if __name__ == '__main__':
+    # Internal: the synthetic publisher process of the live benchmark.
+    _parser = argparse.ArgumentParser(description='bench record: synthetic graph publishers')
+    _parser.add_argument('--publish', nargs=3, type=float,
+                         metavar=('DURATION_S', 'RATE_HZ', 'DEPTH'), required=True)
+    _args = _parser.parse_args()
+    publish_graph_topics(*_args.publish)

@@ -3,9 +3,10 @@
 Each sample from the backend (volts) is checked and converted (`analog_scaling`), then
 published as ``/pam_a/pressure``, ``/pam_b/pressure`` (`sensor_msgs/FluidPressure`, Pa
 absolute) and ``/joint_states`` (`sensor_msgs/JointState`, rad), all stamped with the sample
-time.  Valve commands (``/pam_{a,b}/valve_command``, V) are matched to their sample by stamp,
-clamped to the read-only valve limits and written once both sides have answered the newest
-sample (or, if one side is late, with the other side held, when the next sample arrives).
+time (pressures first: they feed the critical path).  Valve commands
+(``/pam_{a,b}/valve_command``, V) are matched to their sample by stamp, clamped to the
+read-only valve limits and written once both sides have answered the newest sample (or, if
+one side is late, with the other side held, when the next sample arrives).
 
 Safety:
 - a sample that is not finite, saturates the AI board or lies outside a sensor's valid range is
@@ -210,7 +211,7 @@ class DaqDriverNode(Node):
         self.monitor.end(t0, age)
 
     def _publish(self, msgs):
-        self._pub_p[0].publish(msgs[0])
+        self._pub_p[0].publish(msgs[0])           # the critical path first
         self._pub_p[1].publish(msgs[1])
         self._pub_angle.publish(msgs[2])
 

@@ -195,9 +195,9 @@ def add_arguments(parser):
                              'until Ctrl-C')
     parser.add_argument('--seed', type=int, default=0, help='plant seed')
     parser.add_argument('--method', choices=('pid', 'pid_ff', 'pid_af'), default='',
-                        help="compensation method (default: the params file's, pid_af)")
+                        help="compensation method; empty: the params file's (pid_af)")
     parser.add_argument('--rate', type=float, default=0.0, metavar='HZ',
-                        help="sample rate of every node, Hz (default: the params file's, 500)")
+                        help="sample rate of every node, Hz; 0: the params file's (500)")
     parser.add_argument('--params-file', action='append', default=[], metavar='YAML',
                         help='ROS parameters file(s) (default: config/dualpam.yaml)')
     parser.add_argument('--executor', choices=('events', 'single'), default='events',

@@ -51,14 +51,14 @@ def volts(angle_deg=10.0, p_a=100.0, p_b=50.0):
             float(scaling.pressure_kpa_to_volts(p_a)), float(scaling.pressure_kpa_to_volts(p_b)))
 
 
-@pytest.fixture
-def rig():
+def make_rig(lockstep):
+    """Driver on a fake backend, a probe publishing commands and reading the outputs."""
     context = rclpy.Context()
     rclpy.init(context=context)
     ex = make_executor('events', context)
     backend = FakeBackend()
     driver = DaqDriverNode(backend=backend, context=context, parameter_overrides=[
-        Parameter('watchdog_samples', value=WATCHDOG), Parameter('lockstep', value=True)])
+        Parameter('watchdog_samples', value=WATCHDOG), Parameter('lockstep', value=lockstep)])
     probe = rclpy.create_node('probe', context=context)
     seen = {'a': [], 'b': [], 'angle': []}
     qos = wire.sample_sub_qos(True)
@@ -93,6 +93,11 @@ def rig():
     for n in (driver, probe):
         n.destroy_node()
     rclpy.try_shutdown(context=context)
+
+
+@pytest.fixture
+def rig():
+    yield from make_rig(lockstep=True)
 
 
 def test_samples_converted_to_si_and_stamped(rig):
