@@ -68,7 +68,7 @@ def mean_metrics(rows):
 
 
 def _fmt(x):
-    """Two significant decimals the way the paper prints them (3 significant figures)."""
+    """A number as the tables print it: 2 decimals below 10, 1 below 100, else 3 digits."""
     if x is None or not math.isfinite(x):
         return '-'
     return f'{x:.3g}' if abs(x) >= 100 else f'{x:.2f}' if abs(x) < 10 else f'{x:.1f}'
