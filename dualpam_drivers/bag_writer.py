@@ -169,9 +169,10 @@ class BagWriter:
         self._counts = {}               # channel id -> messages written
         self._start_ns = None
         self._end_ns = None
-        self._chunk_indexes = []        # encoded ChunkIndex records (summary)
+        self._chunk_index_blob = bytearray()   # encoded ChunkIndex records (summary)
+        self._chunk_count = 0
         head = MAGIC + _encode(Header(profile=PROFILE, library=LIBRARY))
-        self._write_at(0, head)
+        self._write_at(0, [head])
         self._data_end = len(head)      # file offset where the tail starts
         self._write_tail()
 
@@ -288,10 +289,10 @@ class BagWriter:
         if self._chunk:
             out += self._encode_chunk(self._data_end + len(out))
         self._data_end += len(out)
-        self._write_tail(prefix=bytes(out))
+        self._write_tail(prefix=out)
 
     def _encode_chunk(self, chunk_offset):
-        raw = bytes(self._chunk)
+        raw = self._chunk
         times = [t for entries in self._chunk_index.values() for t in entries[0::2]]
         start, end = min(times), max(times)
         if self._compression == 'zstd':
@@ -314,11 +315,12 @@ class BagWriter:
             record += struct.pack(f'<BQHI{2 * n}Q', Opcode.MESSAGE_INDEX, 2 + 4 + 16 * n,
                                   channel_id, 16 * n, *entries)
             self._counts[channel_id] += n
-        self._chunk_indexes.append(_encode(ChunkIndex(
+        self._chunk_count += 1
+        self._chunk_index_blob += _encode(ChunkIndex(
             message_start_time=start, message_end_time=end, chunk_start_offset=chunk_offset,
             chunk_length=chunk_length, message_index_offsets=index_offsets,
             message_index_length=len(record) - chunk_length, compression=compression,
-            compressed_size=len(payload), uncompressed_size=len(raw))))
+            compressed_size=len(payload), uncompressed_size=len(raw)))
         self._start_ns = start if self._start_ns is None else min(self._start_ns, start)
         self._end_ns = end if self._end_ns is None else max(self._end_ns, end)
         self._chunk = bytearray()
@@ -363,41 +365,51 @@ class BagWriter:
         summary_start = metadata_offset + len(meta_record) + len(data_end)
         groups = [(Opcode.SCHEMA, b''.join(self._schema_records)),
                   (Opcode.CHANNEL, b''.join(self._channel_records)),
-                  (Opcode.CHUNK_INDEX, b''.join(self._chunk_indexes)),
+                  (Opcode.CHUNK_INDEX, self._chunk_index_blob),
                   (Opcode.METADATA_INDEX, _encode(MetadataIndex(
                       offset=metadata_offset, length=len(meta_record), name='rosbag2')))]
         stats = Statistics(
             message_count=self.message_count, schema_count=len(self._schema_records),
             channel_count=len(self._channel_records), attachment_count=0, metadata_count=1,
-            chunk_count=len(self._chunk_indexes),
+            chunk_count=self._chunk_count,
             message_start_time=self._start_ns or 0, message_end_time=self._end_ns or 0,
             channel_message_counts={cid: n for cid, n in self._counts.items() if n})
         groups.append((Opcode.STATISTICS, _encode(stats)))
-        summary = bytearray()
-        offsets = []
+        # The pieces are written with one pwritev, not joined: the chunk index group grows with
+        # the run, and copying it twice a second would churn (and fragment) the heap.
+        summary, offsets, length = [], [], 0
         for opcode, body in groups:
             if body:
                 offsets.append(SummaryOffset(group_opcode=opcode,
-                                             group_start=summary_start + len(summary),
+                                             group_start=summary_start + length,
                                              group_length=len(body)))
-                summary += body
-        summary_offset_start = summary_start + len(summary)
-        summary += _encode(*offsets)
+                summary.append(body)
+                length += len(body)
+        summary_offset_start = summary_start + length
+        summary.append(_encode(*offsets))
         # Footer CRC covers the summary through the footer's summary_offset_start field.
-        footer_head = struct.pack('<BQQQ', Opcode.FOOTER, 8 + 8 + 4, summary_start,
-                                  summary_offset_start)
-        crc = zlib.crc32(footer_head, zlib.crc32(summary))
+        crc = 0
+        for piece in summary:
+            crc = zlib.crc32(piece, crc)
+        crc = zlib.crc32(struct.pack('<BQQQ', Opcode.FOOTER, 8 + 8 + 4, summary_start,
+                                     summary_offset_start), crc)
         footer = _encode(Footer(summary_start=summary_start,
                                 summary_offset_start=summary_offset_start, summary_crc=crc))
         self._write_at(self._data_end - len(prefix),
-                       prefix + meta_record + data_end + bytes(summary) + footer + MAGIC)
+                       [prefix, meta_record, data_end, *summary, footer, MAGIC])
         self._write_metadata_yaml(info)
 
-    def _write_at(self, offset, data):
-        view = memoryview(data)
-        while view:
-            written = os.pwrite(self._fd, view, offset)
-            view, offset = view[written:], offset + written
+    def _write_at(self, offset, pieces):
+        """Write the byte strings `pieces` back to back at `offset` (one syscall normally)."""
+        pieces = [p for p in pieces if len(p)]
+        total = sum(len(p) for p in pieces)
+        written = os.pwritev(self._fd, pieces, offset)
+        if written < total:   # a short write (rare): finish piece by piece
+            view = memoryview(b''.join(pieces))[written:]
+            offset += written
+            while view:
+                n = os.pwrite(self._fd, view, offset)
+                view, offset = view[n:], offset + n
 
     def _write_metadata_yaml(self, info):
         final = os.path.join(self.path, 'metadata.yaml')
