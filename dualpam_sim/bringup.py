@@ -64,6 +64,8 @@ class GraphOptions:
     executor: str = 'events'
     overrides: tuple = ()            # ((name, value), ...)
     rt_priority: int = 0             # SCHED_FIFO priority of the CRITICAL processes (0: none)
+    start_subscribers: int = 0       # the plant waits for this many analog-input subscribers
+    start_delay_s: float = 0.0       # then this wall time before its first sample
 
     def files(self):
         return self.params_files or (default_params_file(),)
@@ -74,7 +76,9 @@ class GraphOptions:
         if self.lockstep and exe != 'plant':
             out.append(('use_sim_time', True))
         if exe == 'plant':
-            out += [('seed', self.seed), ('duration_s', float(self.duration_s))]
+            out += [('seed', self.seed), ('duration_s', float(self.duration_s)),
+                    ('start_subscribers', int(self.start_subscribers)),
+                    ('start_delay_s', float(self.start_delay_s))]
         if self.method and exe == 'position_loop':
             out.append(('method', self.method))
         if self.sample_rate_hz:
@@ -196,6 +200,12 @@ def add_arguments(parser):
     parser.add_argument('--seed', type=int, default=0, help='plant seed')
     parser.add_argument('--method', choices=('pid', 'pid_ff', 'pid_af'), default='',
                         help="compensation method; empty: the params file's (pid_af)")
+    parser.add_argument('--start-subscribers', type=int, default=0, metavar='N',
+                        help='hold the first sample until /plant/analog_inputs has N '
+                             'subscriptions (the driver and, say, a recorder)')
+    parser.add_argument('--start-delay', type=float, default=0.0, metavar='S',
+                        help='then wait S more seconds of wall time before the first sample '
+                             '(lets a recorder subscribe to every topic before the run begins)')
     parser.add_argument('--rate', type=float, default=0.0, metavar='HZ',
                         help="sample rate of every node, Hz; 0: the params file's (500)")
     parser.add_argument('--params-file', action='append', default=[], metavar='YAML',
@@ -212,7 +222,8 @@ def options_from_args(args):
     return GraphOptions(params_files=tuple(args.params_file), lockstep=args.lockstep,
                         duration_s=args.duration, seed=args.seed, method=args.method,
                         sample_rate_hz=args.rate, executor=args.executor,
-                        rt_priority=args.rt_priority)
+                        rt_priority=args.rt_priority,
+                        start_subscribers=args.start_subscribers, start_delay_s=args.start_delay)
 
 
 def run(args):

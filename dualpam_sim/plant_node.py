@@ -53,8 +53,16 @@ SPECS = (
               0.01, 600.0),
     ParamSpec('duration_s', 0.0, 'Stop after this many seconds of samples (0: never), s',
               0.0, 1e7, read_only=True),
+    ParamSpec('start_subscribers', 0, 'Hold the first sample until /plant/analog_inputs has '
+              'this many subscriptions (the driver, a recorder), then wait start_delay_s',
+              0, 1000, read_only=True),
+    ParamSpec('start_delay_s', 0.0, 'Wall time before the first sample (after start_subscribers '
+              'are there), so that a recorder subscribes to every topic before the run, s',
+              0.0, 60.0, read_only=True),
 )
 
+#: Period of the start-condition check, s.
+START_POLL_S = 0.05
 #: Valve volts before the first command (AO board at power-up: 0 V, full exhaust), V.
 INITIAL_AO_V = 0.0
 
@@ -91,6 +99,28 @@ class PlantNode(Node):
         if self.lockstep:
             self._pub_clock = self.create_publisher(ClockMsg, wire.CLOCK, 10)
             self._clock_msg = ClockMsg()
+        self._start_timer = None
+        if v['start_subscribers'] or v['start_delay_s'] > 0:
+            self._start_wait = (v['start_subscribers'], v['start_delay_s'])
+            self._ready_since = None
+            self._start_timer = self.create_timer(
+                START_POLL_S, self._wait_to_start, clock=Clock(clock_type=ClockType.STEADY_TIME))
+        else:
+            self._start()
+
+    def _wait_to_start(self):
+        """Start once `start_subscribers` subscribe and `start_delay_s` has passed since."""
+        subscribers, delay_s = self._start_wait
+        now = time.monotonic()
+        if self._ready_since is None and self._pub.get_subscription_count() >= subscribers:
+            self._ready_since = now
+        if self._ready_since is not None and now - self._ready_since >= delay_s:
+            self.destroy_timer(self._start_timer)
+            self._start()
+
+    def _start(self):
+        """Begin sampling."""
+        if self.lockstep:
             steady = Clock(clock_type=ClockType.STEADY_TIME)
             self.create_timer(min(self._retry_s, 0.05), self._lockstep_watch, clock=steady)
             self._advance(first=True)
