@@ -19,7 +19,7 @@ from pathlib import Path
 RECORDER_START_S = 1.0
 #: The plant holds its first sample until the driver and the recorder subscribe to its analog
 #: inputs, then this long, so the recorder's other subscriptions match too, s.
-PLANT_START_DELAY_S = 1.0
+PLANT_START_DELAY_S = 2.0
 
 
 def add_arguments(parser):

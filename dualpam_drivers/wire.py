@@ -57,8 +57,10 @@ def side_topic(side, name):
 
 
 # --- QoS --------------------------------------------------------------------------------------
-#: Publishers of sampled signals (REP 2003: system default, reliable).
-SAMPLE_PUB_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
+#: Publishers of sampled signals: reliable as REP 2003's system default, but keep-last 100
+#: (200 ms at 500 Hz) instead of 10, so a reliable subscriber such as the recorder that is
+#: descheduled for a while catches up instead of losing the overwritten samples.
+SAMPLE_PUB_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100,
                             reliability=ReliabilityPolicy.RELIABLE,
                             durability=DurabilityPolicy.VOLATILE)
 _LOCKSTEP_SUB_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,

@@ -2,6 +2,7 @@
 import os
 
 # Before any rclpy import: localhost-only discovery and a domain id derived from the pid, so
-# parallel or leftover runs on the same machine never see each other's topics.
+# parallel or leftover runs on the same machine never see each other's topics.  Ids 1-99:
+# above about 101, Fast DDS's ports (7400 + 250 * id + ...) reach Linux's ephemeral range.
 os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
-os.environ.setdefault('ROS_DOMAIN_ID', str(100 + os.getpid() % 100))
+os.environ.setdefault('ROS_DOMAIN_ID', str(1 + os.getpid() % 99))

@@ -194,7 +194,7 @@ def _publish_until(pub, seconds, sent):
         time.sleep(max(0.0, t_next - time.monotonic()))
 
 
-@pytest.mark.parametrize('sig', [signal.SIGKILL, signal.SIGTERM])
+@pytest.mark.parametrize('sig', [signal.SIGKILL, signal.SIGTERM], ids=lambda s: s.name)
 def test_separate_process_killed_or_terminated(context, tmp_path, sig):
     """SIGKILL loses at most the last second; SIGTERM closes a complete bag losing nothing."""
     topic = f'/kill_test_{sig.name.lower()}/joint_states'
