@@ -1,8 +1,8 @@
 """Defaults for what the paper leaves unstated: start pressures, pressure limits, valve centre.
 
 SPEC section 3 makes these parameters with documented defaults. They are chosen together with
-the simulated plant (`dualpam_sim.params.PlantParams`, doc/plant.md). Pressures in kPa gauge,
-voltages in V.
+the simulated plant (`dualpam_sim.params.PlantParams`; README, "The simulated plant").
+Pressures in kPa gauge, voltages in V.
 
 - Start pressures 0 kPa for both PAMs: the cascade starts from the vented equilibrium (plate
   straight, 0 deg), so nothing moves before the first error. With the mirrored B side and the

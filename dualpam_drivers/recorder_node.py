@@ -513,7 +513,7 @@ def _run(argv):
     parser = argparse.ArgumentParser(
         prog='recorder', description='Record topics to a rosbag2 MCAP bag. Options are ROS '
         'parameters: --ros-args -p output:=DIR -p topics:=/a,/b -p regex:=... '
-        '(see doc/recording.md).')
+        '(see README, "Recording, replay and scoring").')
     parser.add_argument('--reindex', metavar='BAG',
                         help='rebuild summary and metadata.yaml of a damaged bag, then exit')
     parsed = parser.parse_args(plain)

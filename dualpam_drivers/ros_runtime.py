@@ -1,7 +1,7 @@
 """Running dualpam nodes: executor choice, the spin loop, a node's ``main()``, diagnostics.
 
-Executors (measured, doc/graph.md): rclpy's `SingleThreadedExecutor` rebuilds its wait set for
-every callback (~300 us CPU each; the lockstep graph in one process: 5.2-5.8 ms per sample);
+Executors (measured; README, "Executors"): rclpy's `SingleThreadedExecutor` rebuilds its
+wait set for every callback (~300 us CPU each; the lockstep graph in one process: 5.2-5.8 ms per sample);
 `rclpy.experimental.EventsExecutor` dispatches from a queue (~80 us; 1.5 ms per sample), but
 its ``spin()`` busy-loops without dispatching in this build, so `spin_until` calls
 ``spin_once(timeout_sec=...)`` in a loop, which works for both.

@@ -1,7 +1,7 @@
 """Physical constants of the simulated dual-PAM actuator (`PlantParams`).
 
-Every field carries its unit in its name and its source in the comment above it; doc/plant.md
-lists them as a table. Internally the physics runs in SI (Pa absolute, m, kg, rad, s); the
+Every field carries its unit in its name and its source in the comment above it; the
+README's section "The simulated plant" lists them as a table. Internally the physics runs in SI (Pa absolute, m, kg, rad, s); the
 plant's interface is volts (doc/architecture.md).
 """
 from dataclasses import dataclass, fields
