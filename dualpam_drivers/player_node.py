@@ -15,17 +15,16 @@ import time
 
 import rclpy
 from rclpy.duration import Duration
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import (DurabilityPolicy, HistoryPolicy, LivelinessPolicy, QoSProfile,
                        ReliabilityPolicy)
-from rclpy.signals import SignalHandlerOptions
 from rosgraph_msgs.msg import Clock
 
 from dualpam_drivers.bag_reader import BagError, message_class, open_bag
 from dualpam_drivers.ros_params import ParamSpec, ValidatedParameters
-from dualpam_drivers.ros_runtime import StopRequest
+from dualpam_drivers.ros_runtime import run_self_looping_node
 
 _SERVICE_PERIOD_S = 0.1
 _COMPATIBILITY = ('reliability', 'durability', 'deadline', 'liveliness',
@@ -270,24 +269,8 @@ def main(args=None):
 
 
 def _run(argv):
-    context = rclpy.Context()
-    rclpy.init(args=argv, context=context, signal_handler_options=SignalHandlerOptions.NO)
-    stop = StopRequest().install()
-    node = None
-    try:
-        node = PlayerNode(context=context)
-        node.run(stop)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except (BagError, ValueError, rclpy.exceptions.ParameterException) as exc:
-        print(f'player: {exc}', file=sys.stderr)
-        return 2
-    finally:
-        if node is not None:
-            node.close()
-        rclpy.try_shutdown(context=context)
-    return 0
-
+    return run_self_looping_node(lambda context: PlayerNode(context=context), argv, 'player',
+                                 (BagError, ValueError, rclpy.exceptions.ParameterException))
 
 if __name__ == '__main__':
     main()

@@ -28,16 +28,15 @@ import rclpy
 from rcl_interfaces.msg import ParameterType
 from rcl_interfaces.srv import GetParameters, ListParameters
 from rclpy.callback_groups import CallbackGroup
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
-from rclpy.signals import SignalHandlerOptions
 
 from dualpam_drivers import bag_writer, msg_definitions
 from dualpam_drivers.bag_reader import BagError, message_class, recover_bag
 from dualpam_drivers.ros_params import ParamSpec, ValidatedParameters
-from dualpam_drivers.ros_runtime import CycleMonitor, StopRequest
+from dualpam_drivers.ros_runtime import CycleMonitor, run_self_looping_node
 
 _SERVICE_PERIOD_S = 0.1
 
@@ -519,24 +518,10 @@ def _run(argv):
     parsed = parser.parse_args(plain)
     if parsed.reindex:
         return _reindex(parsed.reindex)
-    context = rclpy.Context()
-    rclpy.init(args=argv, context=context, signal_handler_options=SignalHandlerOptions.NO)
-    stop = StopRequest().install()   # SIGINT/SIGTERM end the loop; the bag is then closed
-    node = None
-    try:
-        node = RecorderNode(context=context)
-        node.run(stop)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except (ValueError, FileExistsError, rclpy.exceptions.ParameterException) as exc:
-        print(f'recorder: {exc}', file=sys.stderr)
-        return 2
-    finally:
-        if node is not None:
-            node.close()
-        rclpy.try_shutdown(context=context)
-    return 0
-
+    # SIGINT/SIGTERM end the loop; the bag is then closed
+    return run_self_looping_node(
+        lambda context: RecorderNode(context=context), argv, 'recorder',
+        (ValueError, FileExistsError, rclpy.exceptions.ParameterException))
 
 if __name__ == '__main__':
     main()

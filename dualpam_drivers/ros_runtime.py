@@ -129,6 +129,32 @@ def run_nodes(factories, args=None, executor='events', duration_s=None, report=N
         rclpy.try_shutdown(context=context)
 
 
+def run_self_looping_node(make_node, argv, prog, errors):
+    """The body of ``main()`` for a node that runs its own loop (recorder, player).
+
+    ``make_node(context)`` builds the node, whose ``run(should_stop)`` loops until SIGINT or
+    SIGTERM and whose ``close()`` finishes its work (closes the bag) before shutdown.
+    Exceptions of the types `errors` print one line ``<prog>: <message>`` and return 2.
+    """
+    context = rclpy.Context()
+    rclpy.init(args=argv, context=context, signal_handler_options=SignalHandlerOptions.NO)
+    stop = StopRequest().install()
+    node = None
+    try:
+        node = make_node(context)
+        node.run(stop)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except errors as exc:
+        print(f'{prog}: {exc}', file=sys.stderr)
+        return 2
+    finally:
+        if node is not None:
+            node.close()
+        rclpy.try_shutdown(context=context)
+    return 0
+
+
 class LatencyHistogram:
     """Latencies in fixed 10 us bins up to `max_s` (beyond: the last bin), with percentiles."""
 
