@@ -58,14 +58,6 @@ def bag(tmp_path_factory):
     return path
 
 
-@pytest.fixture
-def context():
-    ctx = rclpy.Context()
-    rclpy.init(context=ctx)
-    yield ctx
-    rclpy.try_shutdown(context=ctx)
-
-
 class Capture:
     """Raw subscriptions drained by a thread; keeps middleware receive stamps and bytes."""
 

@@ -25,14 +25,6 @@ TYPESTORE = get_typestore(Stores.ROS2_JAZZY)
 N = 400
 
 
-@pytest.fixture
-def context():
-    ctx = rclpy.Context()
-    rclpy.init(context=ctx)
-    yield ctx
-    rclpy.try_shutdown(context=ctx)
-
-
 def _joint_state(i):
     msg = JointState()
     msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(time.time_ns(), 1_000_000_000)
