@@ -15,6 +15,8 @@ import time
 from datetime import datetime, timezone
 from pathlib import Path
 
+from .compensator import Method
+
 #: Seconds the recorder process gets to start before the graph.
 RECORDER_START_S = 1.0
 #: The plant holds its first sample until the driver and the recorder subscribe to its analog
@@ -26,7 +28,8 @@ def add_arguments(parser):
     parser.add_argument('--out', default='', metavar='DIR',
                         help="output directory (default: out/run-<UTC time>); the bag goes in "
                              "DIR/bag, the score in DIR/score")
-    parser.add_argument('--method', choices=('pid', 'pid_ff', 'pid_af'), default='pid_af',
+    parser.add_argument('--method', choices=tuple(m.value for m in Method),
+                        default=Method.PID_AF.value,
                         help='compensation method')
     parser.add_argument('--seed', type=int, default=0, help='plant seed')
     parser.add_argument('--params-file', action='append', default=[], metavar='YAML',

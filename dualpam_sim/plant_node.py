@@ -99,7 +99,6 @@ class PlantNode(Node):
         if self.lockstep:
             self._pub_clock = self.create_publisher(ClockMsg, wire.CLOCK, 10)
             self._clock_msg = ClockMsg()
-        self._start_timer = None
         if v['start_subscribers'] or v['start_delay_s'] > 0:
             self._start_wait = (v['start_subscribers'], v['start_delay_s'])
             self._ready_since = None
