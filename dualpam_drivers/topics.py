@@ -5,8 +5,8 @@ takes the names from here without rclpy.
 """
 
 __all__ = ['AI_CHANNELS', 'ANALOG_INPUTS', 'ANALOG_OUTPUTS', 'AO_CHANNELS', 'ARMING_STATE',
-           'CLOCK', 'GAIN', 'GAIN_NAMES', 'JOINT_STATES', 'PRESSURE', 'PRESSURE_REFERENCE',
-           'REFERENCE', 'SIDES', 'VALVE_COMMAND', 'namespace', 'side_topic']
+           'CLOCK', 'DRIVER_ARMING_STATE', 'GAIN', 'GAIN_NAMES', 'JOINT_STATES', 'PRESSURE',
+           'PRESSURE_REFERENCE', 'REFERENCE', 'SIDES', 'VALVE_COMMAND', 'namespace', 'side_topic']
 
 #: Simulated DAQ link, plant -> driver: AI volts [angle sensor, pressure sensor A, B].
 ANALOG_INPUTS = '/plant/analog_inputs'
@@ -24,6 +24,8 @@ GAIN = 'kp'                                #: K_P(k) in Pa/rad and K_P(k)/K_P(0)
 #: The real rig's arming state (std_msgs/String: disarmed, armed, tripped or estop; latched,
 #: transient-local), relative to the DAQ driver (``/daq_driver/arming_state``).
 ARMING_STATE = '~/arming_state'
+#: The same topic by its absolute name, as the control loops subscribe to it.
+DRIVER_ARMING_STATE = '/daq_driver/arming_state'
 #: Lockstep simulated time.
 CLOCK = '/clock'
 

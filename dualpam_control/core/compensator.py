@@ -19,7 +19,8 @@ law (`GainBounds`) act from the next sample on (a lower ceiling caps K_P there).
 
 A sample is rejected for an element (its whole state untouched, P_d and K_P held, zero
 increments, `fault` True) when its stamp does not advance, or when t, theta_d or theta is not
-finite.  A repeated message therefore never adds its increment twice.
+finite (or the law or the outer loop overflows).  A repeated message therefore never adds its
+increment twice.
 """
 import math
 from collections.abc import Mapping
@@ -227,6 +228,8 @@ class Compensator:
         with np.errstate(invalid='ignore'):
             e = theta_d - theta
         self._outer.update(e, kp, d1, feedforward, valid=ok)
-        fault = np.zeros(self.shape, dtype=bool) if ok is None else ~ok
         outer = self._outer
+        fault = np.zeros(self.shape, dtype=bool) if ok is None else ~ok
+        if outer.any_fault:
+            fault |= outer.fault
         return CompensatorStep(outer.p_ref, kp, d1, d2, outer.dp_fb, outer.dp_ff, fault)

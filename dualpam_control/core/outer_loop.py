@@ -107,6 +107,10 @@ class OuterLoop:
     dp_fb, dp_ff : numpy.ndarray
         This sample's increments as computed (before P_d is clamped; zero where the sample
         was rejected), kPa.
+    fault : numpy.ndarray of bool
+        True where the last update was rejected (batch shape).
+    any_fault : bool
+        ``fault.any()`` as a Python bool.
     """
 
     def __init__(self, gains: OuterGains | None = None, limits: PressureLimits | None = None,
@@ -180,6 +184,8 @@ class OuterLoop:
         self._dp_ff = np.zeros((2,) + self.shape)
         self._e_prev = np.zeros(self.shape)
         self._has_prev = np.zeros(self.shape, dtype=bool)
+        self.fault = np.zeros(self.shape, dtype=bool)
+        self.any_fault = False
 
     def update(self, e_deg: ArrayLike, kp_kpa_per_deg: ArrayLike, d1_deg_per_s: ArrayLike,
                feedforward: bool = True, valid: ArrayLike | None = None) -> np.ndarray:
@@ -194,6 +200,9 @@ class OuterLoop:
         d1 = np.asarray(d1_deg_per_s, dtype=float)
         if valid is None and math.isfinite(e.sum() + kp.sum() + d1.sum()):
             ok = None
+            if self.any_fault:
+                self.fault.fill(False)
+                self.any_fault = False
         else:
             with np.errstate(invalid='ignore'):
                 ok = np.isfinite(e) & np.isfinite(kp) & np.isfinite(d1)
@@ -201,6 +210,9 @@ class OuterLoop:
                 ok &= valid
             e, kp, d1 = np.where(ok, e, 0.0), np.where(ok, kp, 0.0), np.where(ok, d1, 0.0)
         self._step(e, kp, d1, feedforward, ok)
+        if ok is not None:
+            self.fault = np.broadcast_to(~ok, self.shape).copy()
+            self.any_fault = bool(self.fault.any())
         return self.p_ref
 
     def _step(self, e, kp, d1, feedforward, ok):

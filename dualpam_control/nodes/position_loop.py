@@ -1,8 +1,9 @@
 """`position_loop` node, one per PAM (namespace ``pam_a`` / ``pam_b``): angle -> pressure reference.
 
 Pairs the reference (``/reference``) and the measured angle (``/joint_states``) of the same
-sample by stamp (`StampPair`), runs the `Compensator` of the core (pseudo-differentiator,
-adaptive law, accumulating outer loop, paper Sec. III) and publishes its side's pressure
+sample by stamp (`StampPair`), runs the core's compensator for its side (pseudo-differentiator,
+adaptive law, accumulating outer loop, paper Sec. III; `SingleCompensator`, the scalar path of
+`Compensator`) and publishes its side's pressure
 reference P_d on ``pressure_reference`` (`sensor_msgs/FluidPressure`, Pa absolute) and K_P(k)
 on ``kp`` (`sensor_msgs/JointState`: ``kp_pa_per_rad``, ``kp_amplification`` =
 K_P(k)/K_P(0)), both stamped with the sample they answer.  Side B's gains are A's mirrored
@@ -14,13 +15,19 @@ without bounds), validated together and applied at the next sample, method switc
 the pressure limits and start pressure are read-only.  A repeated sample (lockstep
 retransmission) is answered by repeating the last two answers (`StampGate`), never by
 computing again.
+
+On the real rig the loop holds at its start (P_d at the start pressure, the compensator reset)
+while the driver's latched ``/daq_driver/arming_state`` is not ``armed``, so it does not wind
+up against the vented plate and starts from there when armed (`ArmingHold`).
 """
 from rclpy.node import Node
 from sensor_msgs.msg import FluidPressure, JointState
+from std_msgs.msg import String
 
-from dualpam_control.core.compensator import Compensator
+from dualpam_control.core.compensator_single import SingleCompensator
 from dualpam_control.core.position_loop_config import SPECS, PositionLoopConfig
 from dualpam_drivers import units
+from dualpam_drivers.daq.arming_hold import ArmingHold
 from dualpam_drivers.ros import wire
 from dualpam_drivers.ros.executable import run_main
 from dualpam_drivers.ros.params import ValidatedParameters
@@ -35,7 +42,7 @@ _REFERENCE, _ANGLE = 0, 1
 
 
 class PositionLoopNode(Node):
-    """One PAM's outer loop over the core `Compensator`."""
+    """One PAM's outer loop over the core's `SingleCompensator`."""
 
     def __init__(self, **kwargs) -> None:
         super().__init__('position_loop', **kwargs)
@@ -43,7 +50,6 @@ class PositionLoopNode(Node):
         self.params = ValidatedParameters(self, SPECS, PositionLoopConfig.from_values,
                                           self._apply)
         cfg = self.params.config
-        self._i = wire.SIDES.index(cfg.side)
         qos = wire.sample_sub_qos(cfg.lockstep)
         self._pub_pd = self.create_publisher(FluidPressure, wire.PRESSURE_REFERENCE,
                                              wire.sample_pub_qos(cfg.lockstep))
@@ -53,9 +59,13 @@ class PositionLoopNode(Node):
                                  lambda msg: self._on_input(_ANGLE, msg), qos)
         self.create_subscription(JointState, wire.REFERENCE,
                                  lambda msg: self._on_input(_REFERENCE, msg), qos)
+        self._arming = ArmingHold()
+        self.create_subscription(String, wire.DRIVER_ARMING_STATE, self._on_arming,
+                                 wire.ARMING_QOS)
         self.monitor = CycleMonitor(self, extra=lambda: {
             'method': self._comp.config.method.value,
-            'kp_kpa_per_deg': float(self._comp.kp_kpa_per_deg)})
+            'kp_kpa_per_deg': self._comp.kp_kpa_per_deg,
+            'holding_disarmed': self._arming.holding})
         self._pair = StampPair()
         self._gate = StampGate(depth=2)  # answers: (P_d, K_P) of the last two samples
         # preallocated answers, refilled in turn: 3 so the gate's two stay unchanged
@@ -65,14 +75,14 @@ class PositionLoopNode(Node):
     def _apply(self, cfg: PositionLoopConfig):
         if self._comp is None:
             p0 = cfg.p_start_kpa
-            self._comp = Compensator(cfg.compensator, cfg.limits, (p0, p0),
-                                     cfg.sample_period_s)
+            self._comp = SingleCompensator(cfg.compensator, cfg.limits, (p0, p0),
+                                           cfg.sample_period_s, wire.SIDES.index(cfg.side))
         else:
             self._comp.set_config(cfg.compensator)
 
     @property
-    def compensator(self) -> Compensator:
-        """The core `Compensator` (read access for tests and diagnostics)."""
+    def compensator(self) -> SingleCompensator:
+        """The core `SingleCompensator` (read access for tests and diagnostics)."""
         return self._comp
 
     @property
@@ -93,14 +103,22 @@ class PositionLoopNode(Node):
         elif arrival is Arrival.NEW and self._pair.matched(stamp):
             self._step(stamp, t0)        # else: wait for the other input of this sample
 
+    def _on_arming(self, msg):
+        problem = self._arming.update(msg.data)
+        if problem is not None:
+            self.get_logger().error(problem)
+
     def _step(self, stamp, t0):
         cfg = self.params.config
-        theta_d, theta = self._pair.values
-        out = self._comp.update(units.ns_to_s(stamp), theta_d, theta)
-        if out.fault:
-            self.monitor.fault('rejected_sample')
-        p_kpa = float(out.p_ref_kpa[self._i])
-        kp = float(out.kp_kpa_per_deg)
+        if self._arming.holding:         # the rig is vented: hold at the start, bumpless arming
+            self._comp.reset()
+            p_kpa, kp = self._comp.p_ref_kpa, self._comp.kp_kpa_per_deg
+        else:
+            theta_d, theta = self._pair.values
+            out = self._comp.update(units.ns_to_s(stamp), theta_d, theta)
+            if out.fault:
+                self.monitor.fault('rejected_sample')
+            p_kpa, kp = out.p_ref_kpa, out.kp_kpa_per_deg
         pd = self._pd_ring.fill(stamp, units.kpa_gauge_to_pa_abs(p_kpa, cfg.p_atm_pa))
         gain = None                      # telemetry: built only when someone listens
         if self._pub_kp.get_subscription_count():

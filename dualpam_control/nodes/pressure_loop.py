@@ -15,16 +15,21 @@ holds its first answer until the first P_d has arrived.  In real time it never w
 P_d is replaced by the newest older one, and after ``reference_timeout_samples`` samples
 without a new P_d it stops answering, so the driver's watchdog vents both PAMs.  A repeated
 sample is answered by repeating the answer (`StampGate`).
+
+On the real rig the loop holds (cleared, the centre voltage) while the driver's latched
+``/daq_driver/arming_state`` is not ``armed`` (`ArmingHold`).
 """
 import math
 
 from rclpy.node import Node
 from sensor_msgs.msg import FluidPressure, JointState
+from std_msgs.msg import String
 
 from dualpam_control.core.pressure_loop_config import SPECS, PressureLoopConfig
 from dualpam_control.core.pressure_loop_single import SinglePressureLoop
 from dualpam_control.core.reference_delay import ReferenceDelay
 from dualpam_drivers import units
+from dualpam_drivers.daq.arming_hold import ArmingHold
 from dualpam_drivers.ros import wire
 from dualpam_drivers.ros.executable import run_main
 from dualpam_drivers.ros.params import ValidatedParameters
@@ -51,7 +56,11 @@ class PressureLoopNode(Node):
         self.create_subscription(FluidPressure, wire.PRESSURE, self._on_pressure, qos)
         self.create_subscription(FluidPressure, wire.PRESSURE_REFERENCE, self._on_reference,
                                  qos)
-        self.monitor = CycleMonitor(self)
+        self._arming = ArmingHold()
+        self.create_subscription(String, wire.DRIVER_ARMING_STATE, self._on_arming,
+                                 wire.ARMING_QOS)
+        self.monitor = CycleMonitor(self, extra=lambda: {
+            'holding_disarmed': self._arming.holding})
         self._gate = StampGate()         # answers: the newest published command
         self._delay = ReferenceDelay(cfg.delay, cfg.p_start_kpa, cfg.timeout_samples,
                                      cfg.lockstep)
@@ -87,8 +96,17 @@ class PressureLoopNode(Node):
         if choice.p_ref_kpa is not None:
             self._answer(stamp, p_kpa, t0, choice.p_ref_kpa)
 
+    def _on_arming(self, msg):
+        problem = self._arming.update(msg.data)
+        if problem is not None:
+            self.get_logger().error(problem)
+
     def _answer(self, stamp, p_kpa, t0, p_ref_kpa):
-        volts = self._loop.update(p_ref_kpa, p_kpa, self._dt_s)
+        if self._arming.holding:         # the rig is vented: hold at the centre, cleared
+            self._loop.reset()
+            volts = self._loop.volts
+        else:
+            volts = self._loop.update(p_ref_kpa, p_kpa, self._dt_s)
         msg = self._answers.fill(stamp, (volts,))
         if not self._delay.hold((msg, stamp, t0)):
             self._send(msg, stamp, t0)

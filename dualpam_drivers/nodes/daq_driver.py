@@ -47,7 +47,6 @@ import time
 
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
-from rclpy.qos import DurabilityPolicy, QoSProfile
 from sensor_msgs.msg import FluidPressure, JointState
 from std_msgs.msg import String
 from std_srvs.srv import Trigger
@@ -70,10 +69,7 @@ from dualpam_drivers.sampling.latency import AnswerLatency
 from dualpam_drivers.sampling.stamp_gate import Arrival, StampGate
 from dualpam_drivers.topics import ARMING_STATE
 
-__all__ = ['ARMING_QOS', 'DaqDriverNode', 'main']
-
-#: The arming-state topic: latched (transient local), the newest state only.
-ARMING_QOS = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+__all__ = ['DaqDriverNode', 'main']
 
 
 class DaqDriverNode(Node):
@@ -120,7 +116,7 @@ class DaqDriverNode(Node):
         self._state_lock = threading.Lock()
         self._state_sent: str | None = None
         if self._arming:
-            self._pub_state = self.create_publisher(String, ARMING_STATE, ARMING_QOS)
+            self._pub_state = self.create_publisher(String, ARMING_STATE, wire.ARMING_QOS)
             for name, call in (('arm', self._arm), ('disarm', self._disarm),
                                ('estop', self._estop)):
                 self.create_service(Trigger, f'~/{name}', call)

@@ -42,6 +42,7 @@ from dualpam_drivers.topics import (
     ANALOG_OUTPUTS,
     AO_CHANNELS,
     CLOCK,
+    DRIVER_ARMING_STATE,
     GAIN,
     GAIN_NAMES,
     JOINT_STATES,
@@ -55,12 +56,12 @@ from dualpam_drivers.topics import (
 )
 
 #: The topic and channel names (from `dualpam_drivers.topics`), QoS, stamps and messages.
-__all__ = ['AI_CHANNELS', 'ANALOG_INPUTS', 'ANALOG_OUTPUTS', 'AO_CHANNELS', 'CLOCK', 'GAIN',
-           'GAIN_NAMES', 'JOINT_STATES', 'PRESSURE', 'PRESSURE_REFERENCE', 'REFERENCE', 'SIDES',
-           'VALVE_COMMAND', 'namespace', 'side_topic', 'SAMPLE_PUB_QOS', 'sample_pub_qos',
-           'sample_sub_qos',
-           'stamp_ns', 'set_stamp', 'set_time', 'joint_state', 'fluid_pressure',
-           'first_position', 'JointStateRing', 'FluidPressureRing']
+__all__ = ['AI_CHANNELS', 'ANALOG_INPUTS', 'ANALOG_OUTPUTS', 'AO_CHANNELS', 'ARMING_QOS', 'CLOCK',
+           'DRIVER_ARMING_STATE', 'GAIN', 'GAIN_NAMES', 'JOINT_STATES', 'PRESSURE',
+           'PRESSURE_REFERENCE', 'REFERENCE', 'SIDES', 'VALVE_COMMAND', 'namespace', 'side_topic',
+           'SAMPLE_PUB_QOS', 'sample_pub_qos', 'sample_sub_qos', 'stamp_ns', 'set_stamp',
+           'set_time', 'joint_state', 'fluid_pressure', 'first_position', 'JointStateRing',
+           'FluidPressureRing']
 
 
 # --- QoS --------------------------------------------------------------------------------------
@@ -76,6 +77,10 @@ _LOCKSTEP_PUB_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=2000,
 _LOCKSTEP_SUB_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
                                reliability=ReliabilityPolicy.RELIABLE,
                                durability=DurabilityPolicy.VOLATILE)
+
+
+#: The driver's arming state: latched (transient local), the newest state only.
+ARMING_QOS = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL)
 
 
 def sample_pub_qos(lockstep: bool) -> QoSProfile:
