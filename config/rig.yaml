@@ -20,6 +20,7 @@
       ao_range: PM10             # +-10 V (the AO-1608L-LPE's range); valve commands stay 0-10 V
       sampling: board_clock      # or `software`: AioMultiAiEx on a monotonic absolute-time loop
       clock_timeout_samples: 10  # trip when no sample for 10 periods (20 ms)
+      first_sample_timeout_s: 1.0  # but wait 1 s for the first sample (board start-up)
       max_backlog_samples: 5     # trip when 5 sample sets wait at once (10 ms behind)
       guardian: true             # the dead-man guardian writes safe_v if the driver dies
       # --- wiring (doc/rig.md, "Wiring") ---

@@ -5,6 +5,7 @@ The fake board's clock is gated one tick at a time where a test needs to know ex
 sample it is looking at, and free running where the point is the clock itself (stopped,
 backlog).  Expected values are worked out by hand from the calibration laws.
 """
+import math
 import threading
 import time
 
@@ -189,6 +190,100 @@ def test_a_stopped_clock_trips_for_good(board, rig):
     assert board.ao(AO)[:2] == (0.0, 0.0)
     board.stop_clock(AI, False)
     assert not backend.arm()[0]                           # board faults latch for good
+
+
+def test_a_late_first_sample_within_the_start_up_grace_does_not_trip(board, rig):
+    # the gated clock holds the first set back 0.6 s: 300 periods, 6 x clock_timeout_samples
+    # (50 periods, 0.1 s), well inside first_sample_timeout_s (30 s)
+    backend, driver, reports = rig(answer=(7.0, 7.0), clock_timeout_samples=50,
+                                   first_sample_timeout_s=30.0)
+    time.sleep(0.6)
+    ok, why = backend.arm()
+    assert not ok and why.startswith('not armed: the sampling has not started: no sample set ')
+    assert reports == [] and backend.safety.fatal is None and backend.counts['samples'] == 0
+    diag = backend.diagnostics()
+    assert diag['trips.clock_stopped'] == 0 and math.isnan(diag['first_sample_ms'])
+    assert board.ao(AO)[:2] == (0.0, 0.0)                # vented while waiting
+    board.gate(AI, False)                                 # the clock runs from now
+    assert driver.event.wait(5.0)
+    assert backend.diagnostics()['first_sample_ms'] >= 600.0   # held back at least 0.6 s
+    ok, why = backend.arm()
+    assert ok, why
+    assert board.wait(lambda: board.ao(AO)[0] == pytest.approx(7.0, abs=3e-4))
+    # once sampling has run, a stop trips after clock_timeout_samples (0.1 s): within the
+    # 10 s waited here, a third of the 30 s grace
+    board.stop_clock(AI)
+    assert board.wait(lambda: reports, timeout_s=10.0)
+    assert reports[0].startswith('rig trip clock_stopped: no sample for ')
+    assert board.ao(AO)[:2] == (0.0, 0.0)
+    assert not backend.arm()[0]
+
+
+def test_no_first_sample_within_the_grace_is_a_stopped_clock_for_good(board, rig):
+    t_open = time.monotonic()
+    backend, driver, reports = rig(answer=(7.0, 7.0), clock_timeout_samples=10,
+                                   first_sample_timeout_s=0.2)   # the gated clock never ticks
+    assert board.wait(lambda: reports, timeout_s=10.0)
+    assert time.monotonic() - t_open >= 0.2               # not before the grace
+    assert reports == ["rig trip clock_stopped: no first sample within 0.2 s of the start: the "
+                       "AI board's clock did not start; valves at safe_v until re-armed"]
+    assert board.ao(AO)[:2] == (0.0, 0.0)
+    board.gate(AI, False)                                 # samples in range come later
+    assert driver.event.wait(5.0)
+    ok, why = backend.arm()
+    assert not ok and why.startswith('not armed: clock_stopped: no first sample within 0.2 s')
+    assert why.endswith('(restart the driver)')
+
+
+def test_the_grace_is_never_shorter_than_the_clock_timeout(board):
+    # 1000 periods of 2 ms = 2 s > first_sample_timeout_s 1 s; 10 periods = 20 ms < 1 s
+    assert ContecBackend(config(board, clock_timeout_samples=1000, first_sample_timeout_s=1.0),
+                         500.0).first_sample_timeout_ns == 2_000_000_000
+    assert ContecBackend(config(board, clock_timeout_samples=10, first_sample_timeout_s=1.0),
+                         500.0).first_sample_timeout_ns == 1_000_000_000
+
+
+def test_software_timing_waits_the_grace_for_a_late_sampling_thread(board, rig, monkeypatch):
+    release = threading.Event()
+    original = ContecBackend._software_loop
+
+    def late_start(self):
+        release.wait(10.0)                                # the thread is scheduled late
+        original(self)
+
+    monkeypatch.setattr(ContecBackend, '_software_loop', late_start)
+    backend, driver, reports = rig(answer=(6.0, 6.0), gated=False, sampling='software',
+                                   clock_timeout_samples=10, first_sample_timeout_s=30.0)
+    time.sleep(0.3)                                       # 150 periods, 15 x the timeout
+    ok, why = backend.arm()
+    assert not ok and why.startswith('not armed: the sampling has not started')
+    assert backend.diagnostics()['trips.overrun'] == 0 and reports == []
+    release.set()
+    assert board.wait(lambda: len(driver.samples) >= 3)
+    ok, why = backend.arm()
+    assert ok, why
+
+
+def test_software_timing_that_never_starts_counts_an_overrun_and_stays_unarmed(
+        board, rig, monkeypatch):
+    release = threading.Event()
+    original = ContecBackend._software_loop
+
+    def late_start(self):
+        release.wait(10.0)
+        original(self)
+
+    monkeypatch.setattr(ContecBackend, '_software_loop', late_start)
+    backend, driver, _ = rig(answer=(6.0, 6.0), gated=False, sampling='software',
+                             clock_timeout_samples=10, first_sample_timeout_s=0.2)
+    assert board.wait(lambda: backend.diagnostics()['trips.overrun'] == 1, timeout_s=10.0)
+    assert backend.safety.fatal is None                   # our thread, not the board
+    ok, why = backend.arm()
+    assert not ok and why.startswith('not armed: the sampling has not started')
+    release.set()
+    assert board.wait(lambda: len(driver.samples) >= 3)
+    ok, why = backend.arm()
+    assert ok, why
 
 
 @pytest.mark.parametrize('fault, kind', [('overflow', 'fifo_overflow'),

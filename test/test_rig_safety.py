@@ -174,6 +174,8 @@ def test_every_rig_parameter_is_read_only_and_described():
 @pytest.mark.parametrize('block, words', [
     ({'rig': {'p_trip_kpa': 2000.0}}, 'rig.p_trip_kpa must be <= 950'),
     ({'rig': {'sampling': 'timer'}}, 'rig.sampling must be one of'),
+    ({'rig': {'first_sample_timeout_s': 0.0}}, 'rig.first_sample_timeout_s must be >= 0.1'),
+    ({'rig': {'first_sample_timeout_s': 'soon'}}, 'rig.first_sample_timeout_s must be a number'),
     ({'rig': {'ai_chanel_angle': 3}}, "unknown rig parameter 'rig.ai_chanel_angle'"),
     ({'rig': {'ai_channel_pressure_b': 0}}, 'rig AI channels must differ'),
     ({'rig': {'ao_channel_valve_b': 0}}, 'must differ'),

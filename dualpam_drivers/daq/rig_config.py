@@ -58,6 +58,10 @@ SPECS = (
           'software (AioMultiAiEx on a monotonic absolute-time loop)', choices=SAMPLING),
     _spec('clock_timeout_samples', 10,
           'Trip (vent) when no sample came for this many sample periods, samples', 2, 10000),
+    _spec('first_sample_timeout_s', 1.0,
+          'Trip clock_stopped (fatal) when the first sample set has not come this long after '
+          'sampling started (board start-up; never shorter than clock_timeout_samples '
+          'periods), s', 0.1, 60.0),
     _spec('max_backlog_samples', 5,
           'Trip (vent) when this many sample sets wait at once (the driver fell behind), samples',
           2, 1000),
@@ -130,6 +134,7 @@ class RigConfig:
     ao_range: str
     sampling: str
     clock_timeout_samples: int
+    first_sample_timeout_s: float
     max_backlog_samples: int
     guardian: bool
     ai_channel_pressure_a: int

@@ -48,7 +48,8 @@ TRIP_KINDS = {
     'watchdog': 'a side sent no valve command for watchdog_samples samples',
     'overrun': 'max_backlog_samples sample sets waited at once: the driver fell behind',
     'sampling_exception': 'an exception in the sampling callback',
-    'clock_stopped': 'no sample for clock_timeout_samples sample periods',
+    'clock_stopped': 'no sample for clock_timeout_samples sample periods, or no first sample '
+                     'within first_sample_timeout_s',
     'clock_error': "the AI board reported a sampling clock error",
     'fifo_overflow': "the AI board's FIFO overflowed",
     'ad_error': 'the AI board reported an A/D conversion error',

@@ -14,7 +14,10 @@ Sampling (``rig.sampling``):
 A monitor thread trips the rig when no sample was processed for ``clock_timeout_samples``
 periods: ``overrun`` if sample sets are waiting in the FIFO (the sampling thread is stuck, e.g.
 in the driver's ``on_sample()``) or in software timing, ``clock_stopped`` otherwise; and when
-the guardian died.
+the guardian died.  Before the first sample set it waits ``first_sample_timeout_s`` instead
+(never less than ``clock_timeout_samples`` periods): the board, or a late-starting thread, may
+take longer than one timeout to deliver it, and a stopped clock is fatal.  Until then the rig
+is disarmed (vented) and `arm` refuses: the sampling has not started.
 
 Each sample: the pressure volts are calibrated per sensor, the angle is taken from its source
 (`dualpam_drivers.daq.angle`, with its age) or an AI channel, the trips are checked
@@ -110,7 +113,9 @@ class ContecBackend(ArmingBackend):
         self._age = AngleAge()
         self._k = -1                     # index of the newest sample set
         self._t0_wall_ns = 0             # stamp origin (system time at the start), ns
-        self._last_mono_ns = 0           # monotonic time of the newest sample, ns
+        self._start_mono_ns = 0          # monotonic time sampling was started, ns
+        self._last_mono_ns: int | None = None    # monotonic time of the newest sample, ns
+        self._first_after_ns: int | None = None  # the start -> the first sample, ns
         self._latest = None
         self.reading: RigReading | None = None
         self.last_board_volts: tuple | None = None
@@ -161,13 +166,15 @@ class ContecBackend(ArmingBackend):
     def _start_sampling(self):
         self._stop.clear()
         self._t0_wall_ns = time.time_ns()
-        self._last_mono_ns = time.monotonic_ns()
+        self._start_mono_ns = time.monotonic_ns()
+        self._last_mono_ns = self._first_after_ns = None
         self._running = True
         if self.cfg.sampling == 'board_clock':
             self._caio.configure_clocked_ai(self._ai, self.period_ns * 1e-3)
             self._caio.set_ai_callback(self._ai, self._on_event, _EVENTS)
             self._caio.reset_ai_memory(self._ai)
             self._t0_wall_ns = time.time_ns()
+            self._start_mono_ns = time.monotonic_ns()
             self._caio.start_ai(self._ai)
         else:
             self._spawn(self._software_loop, 'contec-software-clock')
@@ -252,6 +259,8 @@ class ContecBackend(ArmingBackend):
 
     def _process(self, stamp_ns, raw):
         now = time.monotonic_ns()
+        if self._last_mono_ns is None:
+            self._first_after_ns = now - self._start_mono_ns
         self._last_mono_ns = now
         ch_a, ch_b, ch_angle = self.cfg.ai_channels
         v_a, v_b = float(raw[ch_a]), float(raw[ch_b])
@@ -279,22 +288,32 @@ class ContecBackend(ArmingBackend):
         except Exception as exc:
             self._fault('sampling_exception', f'{type(exc).__name__}: {exc}')
 
+    @property
+    def first_sample_timeout_ns(self) -> int:
+        """How long the monitor waits for the first sample set after the start, ns:
+        ``first_sample_timeout_s``, never less than ``clock_timeout_samples`` periods."""
+        return max(self.cfg.clock_timeout_samples * self.period_ns,
+                   int(round(self.cfg.first_sample_timeout_s * 1e9)))
+
     def _monitor(self):
         timeout_ns = self.cfg.clock_timeout_samples * self.period_ns
-        reported = 0                     # the silence reported (its newest sample's time)
+        first_ns = self.first_sample_timeout_ns
+        reported = None                  # the silence reported: (first?, since when)
         while not self._stop.wait(timeout_ns * 0.25e-9):
             last = self._last_mono_ns
-            silent = time.monotonic_ns() - last
-            if silent > timeout_ns and reported != last:
-                reported = last
-                self._silence(silent)
+            first = last is None
+            since = self._start_mono_ns if first else last
+            silent = time.monotonic_ns() - since
+            if silent > (first_ns if first else timeout_ns) and reported != (first, since):
+                reported = (first, since)
+                self._silence(silent, first)
             if self._guardian is not None and not self._guardian.alive() \
                     and self.safety.fatal is None:
                 self._fault('guardian_lost', f'exit code {self._guardian.returncode}')
 
-    def _silence(self, silent_ns):
-        """No sample processed for `silent_ns`: a stuck sampling thread if sets are waiting
-        (or in software timing), else a stopped clock."""
+    def _silence(self, silent_ns, first):
+        """No sample processed for `silent_ns` (since the start if `first`): a stuck sampling
+        thread if sets are waiting (or in software timing), else a stopped clock."""
         waiting = 0
         if self.cfg.sampling == 'board_clock':
             try:
@@ -303,11 +322,19 @@ class ContecBackend(ArmingBackend):
                 self._fault('board_error', str(exc))
                 return
         ms = silent_ns * 1e-6
-        if waiting > 0 or self.cfg.sampling == 'software':
-            self._fault('overrun', f'no sample processed for {ms:.1f} ms ({waiting} sets '
-                                   'waiting): the sampling thread is stuck')
+        if first:
+            within = f'no first sample within {self.first_sample_timeout_ns * 1e-9:g} s'
+            stuck = f'{within} of the start ({waiting} sets waiting): the sampling thread is ' \
+                    'stuck'
+            stopped = f'{within} of the start: the AI board\'s clock did not start'
         else:
-            self._fault('clock_stopped', f'no sample for {ms:.1f} ms')
+            stuck = f'no sample processed for {ms:.1f} ms ({waiting} sets waiting): the ' \
+                    'sampling thread is stuck'
+            stopped = f'no sample for {ms:.1f} ms'
+        if waiting > 0 or self.cfg.sampling == 'software':
+            self._fault('overrun', stuck)
+        else:
+            self._fault('clock_stopped', stopped)
 
     # --- trips and arming -----------------------------------------------------------------
     def _fault(self, kind, detail):
@@ -334,9 +361,18 @@ class ContecBackend(ArmingBackend):
         return self.safety.reason if self.safety.state in (TRIPPED, ESTOP) else None
 
     def arm(self) -> tuple[bool, str]:
-        """Arm if every sensor reads in range; ``(armed, message)``."""
+        """Arm if sampling has started and every sensor reads in range; ``(armed, message)``."""
         with self._lock:
+            if self._last_mono_ns is None and self.safety.fatal is None:
+                return False, self._not_started()
             return self.safety.arm()
+
+    def _not_started(self):
+        if not self._running:
+            return 'not armed: the sampling has not started (the boards are not open)'
+        waited = (time.monotonic_ns() - self._start_mono_ns) * 1e-9
+        return (f'not armed: the sampling has not started: no sample set yet, {waited:.2f} s '
+                f'after the start (start-up grace {self.first_sample_timeout_ns * 1e-9:g} s)')
 
     def disarm(self) -> str:
         """Valves to safe_v (armed -> disarmed)."""
@@ -443,10 +479,12 @@ class ContecBackend(ArmingBackend):
 
     # --- diagnostics ----------------------------------------------------------------------
     def diagnostics(self) -> dict:
-        """Counts, arming state, trip counts and the angle's age (ms), for the driver's
-        diagnostics."""
+        """Counts, arming state, trip counts, the start -> first sample time (ms, NaN
+        before it) and the angle's age (ms), for the driver's diagnostics."""
         with self._lock:
             out = dict(self.counts)
+            first = self._first_after_ns
+            out['first_sample_ms'] = math.nan if first is None else first * 1e-6
             out.update(self.safety.summary())
         if self._angle is not None:
             out.update(self._age.summary())
