@@ -10,6 +10,7 @@ import pytest
 
 from dualpam_sim.graph import bench_graph, bench_record
 from dualpam_sim.graph.bench_floor import FloorResult, RoundTrip
+from dualpam_sim.graph.bench_skeleton import SkeletonResult
 from dualpam_sim.tools import bench_protocol, cli
 
 PAGE = """# Benchmarks
@@ -134,8 +135,21 @@ def test_graph_table_marks_goals():
                'sweep_duration_s': 10.0, 'lockstep': {'single process': (12.345, 1.5)},
                'lockstep_duration_s': 10.0,
                'floor': FloorResult(separate_s=1e-4, single_s=5e-5, relayed=1000, ping_s=2.5e-4),
-               'round_trip': RoundTrip(separate_s=4e-4, single_s=2e-4)}
+               'round_trip': RoundTrip(separate_s=4e-4, single_s=2e-4),
+               'skeleton': {'separate processes': SkeletonResult(False, 0.985, 9e-4, 2.1e-3,
+                                                                 4990, 1.234),
+                            'single process': SkeletonResult(True, 0.999, 2e-4, 4e-4, 5000,
+                                                             0.3)},
+               'skeleton_duration_s': 10.0}
     body = bench_graph.results_markdown(results, 'dualpam bench graph', 0.5)
+    # the skeleton: 98.5 % misses the share goal, one process meets both
+    assert ("**The graph's skeleton** (10 s at 500 Hz" in body
+            and 'separate processes: within period 98.50 %, latency p50 0.90 ms, p99 2.10 ms '
+                '(4990 answered), CPU 123 % of a core -> the goals are out of reach here' in body
+            and 'single process: within period 99.90 %, latency p50 0.20 ms, p99 0.40 ms (5000 '
+                'answered), CPU 30 % of a core -> the goals are within reach here' in body)
+    del results['skeleton']              # a run with --skeleton-duration 0
+    assert 'skeleton' not in bench_graph.results_markdown(results, 'dualpam bench graph', 0.5)
     assert 'within period 99.90 %' in body and '): met.' in body
     assert '| total | 75.0 |  | 120.0 (goal < 100 per node) |' in body
     assert '| single process | 500 | 99.90 | 0.40 | 1.20 | 75 | met |' in body

@@ -18,6 +18,14 @@ publishes that have a subscriber; not /diagnostics, /rosout, /parameter_events; 
 lockstep only); the lockstep real-time factors beside the floor's (goal of each node: at most
 1.5x its floor).
 
+Right after the floor it runs the graph's skeleton (`bench_skeleton`) at ``--rate`` for
+``--skeleton-duration`` s (10: 5,000 samples at 500 Hz, enough for a p99 and for the 0.5 % the
+share may miss), separate processes and one process, with the same ``--rt-priority`` and
+``--pin`` as the graph: the same seven nodes, topics, message types, QoS, executor and
+messages per sample, with callbacks that only pair by stamp and republish.  Its share and p99
+against the goals say whether the goals are within reach of rclpy on this machine at all, so
+that a missed goal can be put down to the nodes' code or to the floor.
+
 The first ``--warmup`` seconds of each real-time run (process start, discovery) are left out of
 the statistics.  Results come from the nodes' own /diagnostics (1 Hz), so the benchmark adds
 no per-sample traffic; CPU time and resident memory of each process come from psutil (memory
@@ -43,6 +51,7 @@ from dualpam_drivers import rig
 from dualpam_drivers.errors import CommandError
 from dualpam_drivers.ros.runtime import diagnostic_values, make_executor
 from dualpam_sim.graph.bench_floor import measure_floor, measure_round_trip
+from dualpam_sim.graph.bench_skeleton import SkeletonResult, measure_skeleton
 from dualpam_sim.graph.bringup import GraphOptions, ProcessGraph, run_single_process
 from dualpam_sim.graph.cpu_pinning import add_pin_option, pin_cpus
 from dualpam_sim.graph.node_table import GRAPH, graph_name
@@ -93,6 +102,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help='simulated seconds of each lockstep run, s (0: none)')
     parser.add_argument('--floor-duration', type=float, default=5.0, metavar='S',
                         help="measuring window of rclpy's floor (relay pair), s")
+    parser.add_argument('--skeleton-duration', type=float, default=10.0, metavar='S',
+                        help="measuring window of the graph's skeleton at --rate (the graph's "
+                             'nodes and wiring without their computation), separate processes '
+                             'and one process, s (0: none)')
     parser.add_argument('--rt-priority', type=int, default=0, metavar='N',
                         help='SCHED_FIFO priority of plant, driver and pressure loops '
                              '(separate processes) and of the whole graph (single process) in '
@@ -158,15 +171,21 @@ class DiagnosticsProbe:
             wiring = self.wiring(lockstep)
         return wiring
 
-    def wiring(self, lockstep: bool) -> dict:
+    def wiring(self, lockstep: bool, nodes: Mapping[str, tuple[str, str]] | None = None) -> dict:
         """``{graph name: (received, published)}``: the sampled topics each node of `GRAPH`
         subscribes to that have a publisher, and publishes that have a subscriber (one message
-        each per sample); /clock counts in `lockstep` only.  Nodes not found are left out."""
+        each per sample); /clock counts in `lockstep` only.  Nodes not found are left out.
+
+        `nodes` (``{graph name: (node name, namespace)}``) reads other nodes in the place of
+        `GRAPH`'s: `bench_skeleton.NODES` gives the skeleton's wiring.
+        """
         node = self.node
         skip = _NOT_SAMPLED if lockstep else _NOT_SAMPLED + ('/clock',)
         found = set(node.get_node_names_and_namespaces())
+        if nodes is None:
+            nodes = {graph_name(exe, ns): (exe, ns) for exe, ns in GRAPH}
         out = {}
-        for exe, ns in GRAPH:
+        for name, (exe, ns) in nodes.items():
             if (exe, ns) not in found:
                 continue
             subs = node.get_subscriber_names_and_types_by_node(exe, ns)
@@ -175,7 +194,7 @@ class DiagnosticsProbe:
                            if t not in skip and node.count_publishers(t) > 0)
             published = sum(1 for t, _ in pubs
                             if t not in skip and node.count_subscribers(t) > 0)
-            out[graph_name(exe, ns)] = (received, published)
+            out[name] = (received, published)
         return out
 
     def close(self) -> None:
@@ -332,7 +351,11 @@ def run_single(probe: DiagnosticsProbe, rate: float, seconds: float, warmup: flo
 def meets_goals(result: Mapping) -> bool:
     """Whether a real-time run met the share and p99 latency goals."""
     d = result['driver']
-    return d is not None and d['share'] >= GOAL_SHARE and d['p99_s'] < GOAL_P99_S
+    return d is not None and _within_goals(d['share'], d['p99_s'])
+
+
+def _within_goals(share: float, p99_s: float) -> bool:
+    return share >= GOAL_SHARE and p99_s < GOAL_P99_S
 
 
 def lockstep_rtf_floor(round_trip_s: float, message_s: float, wiring: Mapping,
@@ -414,6 +437,18 @@ def _fmt_driver(d: Mapping | None) -> str:
             f"p99 {1e3 * d['p99_s']:.2f} ms ({int(d['answered'])} answered)")
 
 
+def _fmt_skeleton(mode: str, s: SkeletonResult) -> str:
+    """The skeleton's run in `mode`, with what it says about the goals."""
+    if not s.answered:
+        return f'{mode}: no answers (the skeleton did not run)'
+    verdict = ('the goals are within reach here (the gap is in the nodes)'
+               if _within_goals(s.share, s.p99_s) else
+               'the goals are out of reach here (no node code can meet them on this machine)')
+    return (f'{mode}: within period {100 * s.share:.2f} %, latency p50 {1e3 * s.p50_s:.2f} ms, '
+            f'p99 {1e3 * s.p99_s:.2f} ms ({s.answered} answered), CPU {100 * s.cpu_share:.0f} % '
+            f'of a core -> {verdict}')
+
+
 def _cpu_percent(result: Mapping) -> float:
     return 100 * sum(u[0] for u in result['usage'].values())
 
@@ -437,7 +472,9 @@ def results_markdown(results: Mapping, command: str, load_before: float) -> str:
         As `run` collects them: ``rate``, ``duration_s``, ``main`` (a result dict), ``sweep``
         (``{mode: [(rate, result), ...]}``), ``sweep_duration_s``, ``lockstep``
         (``{mode: (rtf, floor's rtf)}``), ``lockstep_duration_s``, ``floor``
-        (`bench_floor.FloorResult`), ``round_trip`` (`bench_floor.RoundTrip`).
+        (`bench_floor.FloorResult`), ``round_trip`` (`bench_floor.RoundTrip`), and optionally
+        ``skeleton`` (``{mode: bench_skeleton.SkeletonResult}``) with
+        ``skeleton_duration_s``.
     command : str
         The command line that measured.
     load_before : float
@@ -467,6 +504,14 @@ def results_markdown(results: Mapping, command: str, load_before: float) -> str:
                      'floor:')
         parts.append(markdown_table(_RATIO_HEAD, _fmt_ratio_rows(
             _floor_rows(single, floor.single_s, rate))))
+    if results.get('skeleton'):
+        parts.append(f"**The graph's skeleton** ({results['skeleton_duration_s']:g} s at "
+                     f'{rate:g} Hz: the same seven nodes, topics, message types, QoS, executor '
+                     'and messages per sample, but callbacks that only pair by stamp and '
+                     'republish). rclpy alone with this wiring, against the goals (>= '
+                     f'{100 * GOAL_SHARE:g} % within the period, p99 < {1e3 * GOAL_P99_S:g} '
+                     'ms): ' + '; '.join(_fmt_skeleton(mode, res)
+                                         for mode, res in results['skeleton'].items()) + '.')
     if results['sweep']:
         rows, best = [], []
         for mode, runs in results['sweep'].items():
@@ -504,12 +549,15 @@ def run(args: argparse.Namespace) -> int:
         if not getattr(args, name) > 0:
             raise CommandError(f"--{name.replace('_', '-')} must be > 0, got "
                                f'{getattr(args, name)}')
+    if not args.skeleton_duration >= 0:
+        raise CommandError(f'--skeleton-duration must be >= 0, got {args.skeleton_duration}')
     check_block(args.doc, DOC_BLOCK)
     pin = pin_cpus(args.pin)
     load_before = os.getloadavg()[0]
     results = {'rate': args.rate, 'duration_s': args.duration, 'sweep': {},
                'sweep_duration_s': args.sweep_duration, 'lockstep': {},
-               'lockstep_duration_s': args.lockstep_duration}
+               'lockstep_duration_s': args.lockstep_duration, 'skeleton': {},
+               'skeleton_duration_s': args.skeleton_duration}
     probe = DiagnosticsProbe()
     try:
         print(f'# dualpam bench graph: {args.rate:g} Hz, {args.duration:g} s, separate processes '
@@ -525,6 +573,14 @@ def run(args: argparse.Namespace) -> int:
               f'{args.floor_duration:g} s)')
         if rt:
             print(f'# plant, driver, pressure loops at SCHED_FIFO priority {rt}')
+        for mode, single in zip(_MODES, (False, True)):
+            if not args.skeleton_duration:
+                break
+            res = results['skeleton'][mode] = measure_skeleton(
+                args.rate, args.skeleton_duration, args.warmup, single,
+                lambda pid: process_usage(pid)[0], pin=pin, rt_priority=rt)
+            print(f"the graph's skeleton (rclpy alone with this wiring), {args.rate:g} Hz, "
+                  + _fmt_skeleton(mode, res))
         main = results['main'] = run_separate(probe, args.rate, args.duration, args.warmup,
                                               rt_priority=rt, pin=pin)
         print(_fmt_driver(main['driver']), '| goals:', 'met' if meets_goals(main) else 'NOT met')
@@ -574,7 +630,8 @@ def run(args: argparse.Namespace) -> int:
         command = (f'dualpam bench graph --duration {args.duration:g} --rate {args.rate:g} '
                    f"--sweep '{args.sweep}' --sweep-duration {args.sweep_duration:g} "
                    f'--lockstep-duration {args.lockstep_duration:g} '
-                   f'--floor-duration {args.floor_duration:g}'
+                   f'--floor-duration {args.floor_duration:g} '
+                   f'--skeleton-duration {args.skeleton_duration:g}'
                    + (f' --rt-priority {rt}' if rt else '')
                    + (f' --pin {args.pin}' if pin else ''))
         write_doc_block(args.doc, DOC_BLOCK, results_markdown(results, command, load_before))
