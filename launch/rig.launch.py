@@ -18,6 +18,12 @@ std_srvs/srv/Trigger``.
 Any process that exits ends the launch.  Unlike ``dualpam rig``, launch then stops all
 processes at once, not the driver's first; the driver vents on its SIGINT all the same, and
 its dead-man guardian vents should it die.
+
+SIGTERM or SIGKILL to ``ros2 launch`` itself ends it at once without stopping its processes
+(Jazzy's launch, ros2/launch#666): an armed rig would keep running with nothing to stop it.
+So every process is started under `PDEATHSIG_PREFIX` (util-linux ``setpriv``, Linux
+``PR_SET_PDEATHSIG``): the kernel sends each SIGTERM when ``ros2 launch`` dies, and the
+driver vents.  A ``launch-prefix`` given on the command line comes after it.
 """
 import sys
 
@@ -35,6 +41,8 @@ from dualpam_sim.graph.node_table import GRAPH, graph_name
 
 #: Run in the critical process, not on their own.
 _CRITICAL = ('daq_driver', 'pressure_loop')
+#: Before every process's command: SIGTERM to it when its parent, ``ros2 launch``, dies.
+PDEATHSIG_PREFIX = 'setpriv --pdeathsig TERM'
 
 
 def generate_launch_description():
@@ -51,11 +59,12 @@ def generate_launch_description():
         DeclareLaunchArgument('record', default_value='true'),
         DeclareLaunchArgument('bag', default_value=''),
     ]
+    prefix = [PDEATHSIG_PREFIX + ' ', LaunchConfiguration('launch-prefix', default='')]
     critical = ExecuteProcess(
         cmd=[sys.executable, '-m', 'dualpam_drivers.ros.executable', rig_critical.MODULE,
              '--rt-priority', LaunchConfiguration('rt_priority'), '--ros-args',
              '--params-file', params_file, '--params-file', rig_file],
-        name='daq_driver', output='screen')
+        name='daq_driver', output='screen', prefix=prefix)
     processes = [critical]
     names = ['daq_driver']
     for exe, ns in GRAPH:
@@ -63,10 +72,11 @@ def generate_launch_description():
             continue
         processes.append(Node(package='dualpam', executable=exe, name=exe,
                               namespace=ns.strip('/'), parameters=[params_file, rig_file],
-                              output='screen'))
+                              output='screen', prefix=prefix, exec_name=exe))
         names.append(graph_name(exe, ns))
     recorder = Node(package='dualpam', executable='recorder', name='recorder',
                     parameters=[{'output': LaunchConfiguration('bag')}], output='screen',
+                    prefix=prefix, exec_name='recorder',
                     condition=IfCondition(LaunchConfiguration('record')))
     processes.append(recorder)
     names.append('recorder')

@@ -1,5 +1,16 @@
 """launch/rig.launch.py, run against stand-ins of the launch and launch_ros modules (as
-test_launch_file.py does for sim.launch.py): what `ros2 launch` would be asked to start."""
+test_launch_file.py does for sim.launch.py): what `ros2 launch` would be asked to start.
+
+Also the parent-death prefix it puts before every process, run for real: a process started
+under it gets SIGTERM when its parent is killed (as ``ros2 launch`` on SIGTERM or SIGKILL).
+"""
+import os
+import shlex
+import shutil
+import signal
+import subprocess
+import sys
+import time
 from pathlib import Path
 
 import pytest
@@ -65,3 +76,60 @@ def test_recording_is_on_by_default_and_every_exit_ends_the_launch(description):
         assert type(emit.kwargs['event']).__name__ == 'Shutdown'
         targets.append(on_exit.kwargs['target_action'])
     assert targets == entities(description, 'ExecuteProcess') + entities(description, 'Node')
+
+
+def _processes(description):
+    return entities(description, 'ExecuteProcess') + entities(description, 'Node')
+
+
+def test_every_process_is_started_under_the_parent_death_prefix(description):
+    for proc in _processes(description):
+        head, user = proc.kwargs['prefix']
+        assert shlex.split(head) == ['setpriv', '--pdeathsig', 'TERM']
+        assert head.endswith(' ')          # launch joins the parts before splitting
+        assert _config(user) == '$launch-prefix' and user.kwargs == {'default': ''}
+    # the launch log names the processes by executable, not by the prefix's 'setpriv'
+    assert [n.kwargs['exec_name'] for n in entities(description, 'Node')] == \
+        [n.kwargs['executable'] for n in entities(description, 'Node')]
+
+
+# A parent that starts its argv as a child, prints the child's pid and waits; the child
+# writes 'ready' and then, on SIGTERM, the signal's number to its file.
+_PARENT = ('import subprocess, sys, time; p = subprocess.Popen(sys.argv[1:]); '
+           'print(p.pid, flush=True); time.sleep(120)')
+_CHILD = ('import signal, sys, time; f = sys.argv[1]; '
+          'signal.signal(signal.SIGTERM, lambda n, _: (open(f, "w").write(str(n)), sys.exit(0))); '
+          'open(f, "w").write("ready"); time.sleep(120)')
+
+
+def _kill_parent(prefix, out, wait_s):
+    """Start the child (writing to the file `out`) under `prefix` from a parent, SIGKILL the
+    parent; what the child wrote within `wait_s` (s), and its pid."""
+    parent = subprocess.Popen([sys.executable, '-c', _PARENT, *prefix, sys.executable, '-c',
+                               _CHILD, str(out)], stdout=subprocess.PIPE, text=True)
+    child = int(parent.stdout.readline())
+    end = time.monotonic() + 30
+    while not (out.is_file() and out.read_text()):
+        assert time.monotonic() < end, 'the child did not start'
+        time.sleep(0.01)
+    parent.kill()
+    parent.wait()
+    end = time.monotonic() + wait_s
+    while out.read_text() in ('ready', '') and time.monotonic() < end:   # '': being rewritten
+        time.sleep(0.01)
+    return out.read_text(), child
+
+
+@pytest.mark.skipif(shutil.which('setpriv') is None, reason='util-linux setpriv not installed')
+def test_the_prefix_makes_a_process_get_sigterm_when_its_parent_dies(description, tmp_path):
+    head, _ = entities(description, 'ExecuteProcess')[0].kwargs['prefix']
+    prefixed = _kill_parent(shlex.split(head), tmp_path / 'prefixed', 10.0)
+    # without it, the child outlives its parent (what ros2 launch's children did)
+    bare = _kill_parent([], tmp_path / 'bare', 2.0)
+    for _, pid in (prefixed, bare):
+        try:
+            os.kill(pid, signal.SIGKILL)
+        except ProcessLookupError:
+            pass
+    assert prefixed[0] == str(int(signal.SIGTERM))
+    assert bare[0] == 'ready'
