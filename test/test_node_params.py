@@ -74,6 +74,23 @@ def test_integer_accepted_for_float_and_applied_to_the_core(ros):
     assert node.compensator.config is not before
 
 
+def test_a_number_as_yaml_1_1_text_is_accepted_for_float(ros):
+    """``ros2 param set node ki_kpa_per_deg_s 2e-05`` sends a STRING: YAML 1.1 has no float
+    without a dot."""
+    ros, ctx = ros
+    node = ros.add(PositionLoopNode(context=ctx))
+    client = ros.client(node)
+    (res,) = _set(ros, client, ki_kpa_per_deg_s='3e-05')
+    assert res.successful, res.reason
+    param = node.get_parameter('ki_kpa_per_deg_s')
+    assert param.type_ == Parameter.Type.DOUBLE and param.value == 3e-05
+    assert node.compensator.config.outer.ki_kpa_per_deg_s == 3e-05
+    for text in ('nan', 'inf', '3e-05 kPa'):       # no finite number: the type is refused
+        (res,) = _set(ros, client, ki_kpa_per_deg_s=text)
+        assert not res.successful and 'type' in res.reason.lower(), (text, res.reason)
+    assert node.get_parameter('ki_kpa_per_deg_s').value == 3e-05
+
+
 @pytest.mark.parametrize('name, value, why', [
     ('kp0_kpa_per_deg', 1000.0, 'out of range'),            # descriptor range [1e-6, 100]
     ('kp0_kpa_per_deg', math.nan, ''),                      # NaN

@@ -15,6 +15,10 @@ object into the node.  `ValidatedParameters` then
   through a moment's declaration with dynamic typing (undeclared at once) and, if it is an
   integer, declared again as a float (all public API; it costs one extra declaration and
   parameter event, only for such a parameter);
+- accepts, from the service, a string that reads as a finite number for a float parameter:
+  ``ros2 param set`` and ``ros2 param load`` parse values as YAML 1.1, where ``2e-05`` (no
+  dot, and what Python prints for a float below 1e-4) is a string, so the paper's K_I would
+  otherwise be refused;
 - validates a whole batch in the on-set callback by building the config from the current values
   with the batch applied: out of range, NaN/inf, wrong type, a bad choice or an inconsistent
   combination is refused with the reason, and nothing changes;
@@ -37,6 +41,15 @@ from rclpy.parameter import Parameter
 from dualpam_drivers.parameters import ParamSpec, checked_build
 
 __all__ = ['ValidatedParameters', 'declare', 'descriptor']
+
+
+def _number(text: str) -> float | None:
+    """`text` as a finite float, or None if it is not one."""
+    try:
+        x = float(text)
+    except ValueError:
+        return None
+    return x if math.isfinite(x) else None
 
 
 def descriptor(spec: ParamSpec) -> ParameterDescriptor:
@@ -137,8 +150,11 @@ class ValidatedParameters:
         out = []
         for p in params:
             spec = self._specs.get(p.name)
-            if spec is not None and p.type_ == Parameter.Type.INTEGER and spec.kind is float:
-                p = Parameter(p.name, Parameter.Type.DOUBLE, float(p.value))
+            if spec is not None and spec.kind is float:
+                if p.type_ == Parameter.Type.INTEGER:
+                    p = Parameter(p.name, Parameter.Type.DOUBLE, float(p.value))
+                elif p.type_ == Parameter.Type.STRING and (x := _number(p.value)) is not None:
+                    p = Parameter(p.name, Parameter.Type.DOUBLE, x)
             out.append(p)
         return out
 
