@@ -94,3 +94,16 @@ def test_answer_latency_skips_the_start_and_counts_every_later_sample():
     assert 0.002 < out['latency_p50_s'] <= 0.002 + bin_s + 1e-12
     assert 0.003 < out['latency_p99_s'] <= 0.003 + bin_s + 1e-12
     assert math.isnan(AnswerLatency(0.002).summary()['on_time_share'])
+
+
+def test_the_share_is_never_above_one_when_read_between_an_answer_and_the_next_sample():
+    s = AnswerLatency(period_s=0.002)
+    for k in range(3):                   # every sample answered on time, read after its answer
+        s.sample()
+        s.answer(0.001)
+        out = s.summary()
+        assert (out['counted'], out['answered']) == (k, k + 1)   # the newest not yet counted
+        assert out['on_time_share'] == 1.0
+    s.sample()                           # a sample left unanswered counts once superseded
+    s.sample()
+    assert s.summary()['on_time_share'] == pytest.approx(3 / 4)

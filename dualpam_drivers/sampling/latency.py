@@ -44,7 +44,9 @@ class AnswerLatency:
 
     A sample is answered when its last command arrives; its latency runs from the sample's
     arrival to that command's.  The first `skip` answers (start-up) are left out; from then on
-    every sample counts, answered or not (`counted`).
+    every sample counts, answered or not (`counted`, once the next sample has arrived).  The
+    share is taken over the larger of `counted` and the answers counted, so the newest sample,
+    answered before the next one arrives, cannot lift it above 1.
 
     Parameters
     ----------
@@ -79,7 +81,8 @@ class AnswerLatency:
 
     def summary(self) -> dict:
         """``{'on_time_share', 'latency_p50_s', 'latency_p99_s', 'answered', 'counted'}``."""
-        return {'on_time_share': self.on_time / self.counted if self.counted else math.nan,
+        samples = max(self.counted, self.answered - self.skip)
+        return {'on_time_share': self.on_time / samples if samples > 0 else math.nan,
                 'latency_p50_s': self.latency.percentile(50),
                 'latency_p99_s': self.latency.percentile(99),
                 'answered': self.answered, 'counted': self.counted}
