@@ -79,7 +79,7 @@ def test_graph_doc(tmp_path):
     page = _page(tmp_path, 'bench-graph')
     assert cli.main(['bench', 'graph', '--duration', '1', '--warmup', '0.5', '--sweep', '',
                      '--lockstep-duration', '1', '--floor-duration', '0.5',
-                     '--doc', str(page)]) == 0
+                     '--skeleton-duration', '0.5', '--doc', str(page)]) == 0
     body = _block(page, 'bench-graph')
     usage, floor = body.split("**Against rclpy's floor.**")
     rows = _rows(usage)
@@ -89,8 +89,9 @@ def test_graph_doc(tmp_path):
     assert float(rows['plant']) > 0          # CPU share over the measured second
     # a row per node in the table's layout; the wiring counts and the figures of a 1 s run
     # on a loaded machine (discovery may be incomplete, figures nan) are not checked here
-    assert re.search(r'^\| plant \| \d+ \| \d+ \| \S+ \| \S+ \| \S+ \| (met|missed) \|$',
-                     floor, re.M)
+    assert re.search(r'^\| plant \| \d+ \| \d+ \| \S+ \| \S+ \| \S+ \| \S+ \| \S+ \| '
+                     r'(met|missed) \|$', floor, re.M)
+    assert "**The graph's skeleton** (0.5 s at 500 Hz" in body
     assert re.search(r'\*\*Lockstep real-time factor\*\* \(1 s simulated, goal >= 10x\): '
                      r"single process \S+x \(rclpy's floor allows \S+x\), separate processes "
                      r"\S+x \(rclpy's floor allows \S+x\)\.", body)
@@ -137,7 +138,8 @@ def test_graph_table_marks_goals():
                'floor': FloorResult(separate_s=1e-4, single_s=5e-5, relayed=1000, ping_s=2.5e-4),
                'round_trip': RoundTrip(separate_s=4e-4, single_s=2e-4),
                'skeleton': {'separate processes': SkeletonResult(False, 0.985, 9e-4, 2.1e-3,
-                                                                 4990, 1.234),
+                                                                 4990, 1.234,
+                                                                 {'daq_driver': 0.4}),
                             'single process': SkeletonResult(True, 0.999, 2e-4, 4e-4, 5000,
                                                              0.3)},
                'skeleton_duration_s': 10.0}
@@ -148,8 +150,13 @@ def test_graph_table_marks_goals():
                 '(4990 answered), CPU 123 % of a core -> the goals are out of reach here' in body
             and 'single process: within period 99.90 %, latency p50 0.20 ms, p99 0.40 ms (5000 '
                 'answered), CPU 30 % of a core -> the goals are within reach here' in body)
-    del results['skeleton']              # a run with --skeleton-duration 0
-    assert 'skeleton' not in bench_graph.results_markdown(results, 'dualpam bench graph', 0.5)
+    # the driver against its skeleton node: 0.5 of a core at its 250 cycles/s = 2000 us, the
+    # skeleton's 0.4 of a core at 500 samples/s = 800 us: 2.5x, judged on that; floor 700 us
+    assert '| daq_driver | 3 | 4 | 2000 | 700 | 2.86 | 800 | 2.50 | missed |' in body
+    del results['skeleton']              # a run with --skeleton-duration 0: the floor only
+    bare = bench_graph.results_markdown(results, 'dualpam bench graph', 0.5)
+    assert "**The graph's skeleton**" not in bare
+    assert '| daq_driver | 3 | 4 | 2000 | 700 | 2.86 | - | - | missed |' in bare
     assert 'within period 99.90 %' in body and '): met.' in body
     assert '| total | 75.0 |  | 120.0 (goal < 100 per node) |' in body
     assert '| single process | 500 | 99.90 | 0.40 | 1.20 | 75 | met |' in body
@@ -157,9 +164,7 @@ def test_graph_table_marks_goals():
     assert 'highest rate meeting both goals: single process 500 Hz.' in body
     assert "single process 12.35x (rclpy's floor allows 1.50x)." in body
     # plant: 0.25 of a core at 500 samples/s = 500 us; floor 2 x 100 us + the timer's 50 us
-    assert '| plant | 1 | 1 | 500 | 250 | 2.00 | missed |' in body
-    # driver: 0.5 of a core at 250 cycles/s = 2000 us; floor 7 x 100 us
-    assert '| daq_driver | 3 | 4 | 2000 | 700 | 2.86 | missed |' in body
+    assert '| plant | 1 | 1 | 500 | 250 | 2.00 | - | - | missed |' in body
 
 
 def test_record_table_counts_losses():

@@ -15,8 +15,9 @@ pair of trivial nodes, the graph's executor, QoS and message type): CPU per mess
 printed as a ratio to the floor for the messages that node handles per sample, counted from
 the running graph's wiring (topics it subscribes to that have a publisher, topics it
 publishes that have a subscriber; not /diagnostics, /rosout, /parameter_events; /clock in
-lockstep only); the lockstep real-time factors beside the floor's (goal of each node: at most
-1.5x its floor).
+lockstep only), and as a ratio to the CPU of its node in the graph's skeleton (below), the
+floor measured directly in the same layout; the lockstep real-time factors beside the floor's
+(goal of each node: at most 1.5x its floor, judged on the skeleton's where it ran).
 
 Right after the floor it runs the graph's skeleton (`bench_skeleton`) at ``--rate`` for
 ``--skeleton-duration`` s (10: 5,000 samples at 500 Hz, enough for a p99 and for the 0.5 % the
@@ -374,14 +375,18 @@ def lockstep_rtf_floor(round_trip_s: float, message_s: float, wiring: Mapping,
     return period_s / per_sample if per_sample > 0 else math.nan
 
 
-def _floor_rows(result: Mapping, floor_s: float, rate: float,
-                timer_s: float = 0.0) -> list[tuple]:
-    """``(node, received, published, CPU us/sample, floor us/sample, ratio)`` per process.
+def _floor_rows(result: Mapping, floor_s: float, rate: float, timer_s: float = 0.0,
+                skeleton: Mapping[str, float] | None = None) -> list[tuple]:
+    """``(node, received, published, CPU us/sample, floor us/sample, ratio, skeleton
+    us/sample, ratio to it)`` per process.
 
     CPU per sample is the CPU share over the node's own cycle rate in the window (its
     diagnostics; the sample rate `rate` where it has none), so a node that missed samples is
     not charged for them; a process holding the whole graph counts all its nodes' messages,
-    at the plant's rate.  The nodes of `_TIMED` get `timer_s` (s, a timer's wake-up) on top.
+    at the plant's rate.  The floor is the relay pair's CPU per message `floor_s` (s) times
+    the messages; the nodes of `_TIMED` get `timer_s` (s, a timer's wake-up) on top.
+    `skeleton` (``{name: share of a core}``, the skeleton's node in separate processes)
+    gives the direct floor of each node at `rate`; NaN where it is missing.
     """
     wiring = result.get('wiring') or {}
     rates = result.get('rates') or {}
@@ -394,25 +399,51 @@ def _floor_rows(result: Mapping, floor_s: float, rate: float,
             if name == 'graph' else (math.nan, math.nan))
         cpu_us = 1e6 * cpu / cycles
         floor_us = 1e6 * ((r + p) * floor_s + (timer_s if name in _TIMED else 0.0))
-        rows.append((name, r, p, cpu_us, floor_us, cpu_us / floor_us if floor_us > 0 else
-                     math.nan))
+        bare_us = 1e6 * (skeleton or {}).get(name, math.nan) / rate
+        rows.append((name, r, p, cpu_us, floor_us, _ratio(cpu_us, floor_us), bare_us,
+                     _ratio(cpu_us, bare_us)))
     return rows
 
 
+def _ratio(a: float, b: float) -> float:
+    return a / b if b > 0 else math.nan
+
+
+def _skeleton_cpu(results: Mapping, mode: str) -> Mapping[str, float]:
+    """The skeleton's CPU per process in `mode` (``{name: share of a core}``; {} without a
+    skeleton run)."""
+    res = (results.get('skeleton') or {}).get(mode)
+    return res.node_cpu if res is not None else {}
+
+
+def _judged(row: tuple) -> float:
+    """The ratio a row's goal is judged on: to the skeleton's node where measured, else to
+    the relay pair's estimate."""
+    return row[7] if math.isfinite(row[7]) else row[5]
+
+
 def _fmt_ratio_rows(rows: list[tuple]) -> list[tuple]:
-    return [(n, f'{r:g}', f'{p:g}', f'{c:.0f}', f'{f:.0f}', f'{x:.2f}',
-             'met' if x <= GOAL_FLOOR_RATIO else 'missed') for n, r, p, c, f, x in rows]
+    out = []
+    for row in rows:
+        n, r, p, c, f, x, b, y = row
+        out.append((n, f'{r:g}', f'{p:g}', f'{c:.0f}', f'{f:.0f}', f'{x:.2f}',
+                     '-' if math.isnan(b) else f'{b:.0f}', '-' if math.isnan(y) else f'{y:.2f}',
+                     'met' if _judged(row) <= GOAL_FLOOR_RATIO else 'missed'))
+    return out
 
 
 _RATIO_HEAD = ('node', 'received / sample', 'published / sample', 'CPU us / sample',
-               'floor us / sample', 'ratio', f'goal <= {GOAL_FLOOR_RATIO:g}x')
+               'floor us / sample', 'ratio', 'skeleton us / sample', 'ratio to skeleton',
+               f'goal <= {GOAL_FLOOR_RATIO:g}x')
 
 
 def _print_ratio_rows(rows: list[tuple]) -> None:
-    print(f'{"node":<22}{"recv":>5}{"pub":>5}{"CPU us/sample":>15}{"floor us":>10}{"ratio":>8}')
-    for n, r, p, c, f, x in rows:
-        print(f'{n:<22}{r:>5g}{p:>5g}{c:>15.0f}{f:>10.0f}{x:>8.2f}'
-              f'{"" if x <= GOAL_FLOOR_RATIO else "  > goal"}')
+    print(f'{"node":<22}{"recv":>5}{"pub":>5}{"CPU us/sample":>15}{"floor us":>10}{"ratio":>8}'
+          f'{"skeleton us":>13}{"ratio":>8}')
+    for row in rows:
+        n, r, p, c, f, x, b, y = row
+        print(f'{n:<22}{r:>5g}{p:>5g}{c:>15.0f}{f:>10.0f}{x:>8.2f}{b:>13.0f}{y:>8.2f}'
+              f'{"" if _judged(row) <= GOAL_FLOOR_RATIO else "  > goal"}')
 
 
 def _timer_s(floor) -> float:
@@ -495,15 +526,19 @@ def results_markdown(results: Mapping, command: str, load_before: float) -> str:
     floor, rate = results['floor'], results['rate']
     parts.append(f"**Against rclpy's floor.** {_fmt_floor(floor, results['round_trip'])}. "
                  'Each node (separate processes, above) against the floor for the messages it '
-                 'handles per sample (from the graph\'s wiring):')
+                 "handles per sample (from the graph's wiring), and against its node in the "
+                 "graph's skeleton (below), the floor measured in the same layout; the goal is "
+                 'judged on the ratio to the skeleton where it ran:')
     parts.append(markdown_table(_RATIO_HEAD, _fmt_ratio_rows(
-        _floor_rows(main, floor.separate_s, rate, _timer_s(floor)))))
+        _floor_rows(main, floor.separate_s, rate, _timer_s(floor),
+                    _skeleton_cpu(results, _MODES[0])))))
     single = _single_at(results, rate)
     if single is not None:
         parts.append(f'The single process at {rate:g} Hz (sweep run) against the one-process '
                      'floor:')
         parts.append(markdown_table(_RATIO_HEAD, _fmt_ratio_rows(
-            _floor_rows(single, floor.single_s, rate))))
+            _floor_rows(single, floor.single_s, rate, skeleton=_skeleton_cpu(results,
+                                                                              _MODES[1])))))
     if results.get('skeleton'):
         parts.append(f"**The graph's skeleton** ({results['skeleton_duration_s']:g} s at "
                      f'{rate:g} Hz: the same seven nodes, topics, message types, QoS, executor '
@@ -592,7 +627,8 @@ def run(args: argparse.Namespace) -> int:
               f'node: {"met" if peak < GOAL_RSS_MB else "NOT met"})')
         print(f'against the floor ({1e6 * floor.separate_s:.0f} us per message), goal <= '
               f'{GOAL_FLOOR_RATIO:g}x:')
-        _print_ratio_rows(_floor_rows(main, floor.separate_s, args.rate, _timer_s(floor)))
+        _print_ratio_rows(_floor_rows(main, floor.separate_s, args.rate, _timer_s(floor),
+                                      _skeleton_cpu(results, _MODES[0])))
         for mode, fn in zip(_MODES, (run_separate, run_single)):
             if not rates:
                 break
@@ -610,7 +646,8 @@ def run(args: argparse.Namespace) -> int:
         if (single := _single_at(results, args.rate)) is not None:
             print(f'single process at {args.rate:g} Hz against the one-process floor '
                   f'({1e6 * floor.single_s:.0f} us per message):')
-            _print_ratio_rows(_floor_rows(single, floor.single_s, args.rate))
+            _print_ratio_rows(_floor_rows(single, floor.single_s, args.rate,
+                                          skeleton=_skeleton_cpu(results, _MODES[1])))
         for mode, fn in zip(reversed(_MODES), (run_single, run_separate)):
             if not args.lockstep_duration:
                 break

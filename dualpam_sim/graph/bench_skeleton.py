@@ -35,8 +35,8 @@ import multiprocessing
 import os
 import signal
 import time
-from collections.abc import Callable, Sequence
-from dataclasses import dataclass
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass, field
 
 from rclpy.clock import Clock, ClockType
 from rclpy.context import Context
@@ -367,6 +367,9 @@ class SkeletonResult:
     answered: int = 0
     #: CPU of all the skeleton's processes over the window, share of one core.
     cpu_share: float = math.nan
+    #: Each process's CPU over the window, share of a core: ``{graph name: share}`` in
+    #: separate processes, ``{'graph': share}`` in one process.
+    node_cpu: Mapping[str, float] = field(default_factory=dict)
 
 
 def measure_skeleton(rate_hz: float, seconds: float, warmup_s: float, single: bool,
@@ -401,14 +404,15 @@ def measure_skeleton(rate_hz: float, seconds: float, warmup_s: float, single: bo
     skip = max(1, round(warmup_s * rate_hz))
     window = max(1, round(seconds * rate_hz))
     with _Skeleton(rate_hz, skip, window, single, pin, rt_priority) as skeleton:
-        pids = [p.pid for p in skeleton.procs.values()]
+        pids = {name: p.pid for name, p in skeleton.procs.items()}
         if skeleton.receive(_START, _START_TIMEOUT_S + 2 * warmup_s) is None:
             return SkeletonResult(single)
-        c0, t0 = sum(cpu_s(pid) for pid in pids), time.monotonic()
+        c0, t0 = {n: cpu_s(pid) for n, pid in pids.items()}, time.monotonic()
         end = skeleton.receive(_END, 3 * seconds + 10.0)
-        c1, t1 = sum(cpu_s(pid) for pid in pids), time.monotonic()
+        c1, t1 = {n: cpu_s(pid) for n, pid in pids.items()}, time.monotonic()
     if end is None:
         return SkeletonResult(single)
     s = end[1]
+    node_cpu = {n: (c1[n] - c0[n]) / (t1 - t0) for n in pids}
     return SkeletonResult(single, s['on_time_share'], s['latency_p50_s'], s['latency_p99_s'],
-                          s['answered'] - skip, (c1 - c0) / (t1 - t0))
+                          s['answered'] - skip, sum(node_cpu.values()), node_cpu)
