@@ -56,3 +56,12 @@
       angle_trip_min_deg: -100.0
       angle_trip_max_deg: 100.0
       angle_stale_samples: 10    # no new angle sample for 10 samples (20 ms)
+
+# The loops hold at their start while the rig is not armed (doc/rig.md, "Arming").
+/**/position_loop:
+  ros__parameters:
+    hold_while_disarmed: true
+
+/**/pressure_loop:
+  ros__parameters:
+    hold_while_disarmed: true

@@ -1,15 +1,20 @@
 """The loops hold at their start while the real rig is not armed, and start from it when it is.
 
-Pure: `ArmingHold` from the driver's states.  Nodes: side A's position and pressure loops on
-one executor, fed samples with a 40 deg error and the latched arming state of a stand-in
-driver; while disarmed every P_d is the start pressure and every valve command the centre
-voltage, and the first answer once armed is the compensator's first sample from its start
-(hand-computed from paper Sec. III's outer loop, below).
+Pure: `ArmingHold` from the driver's states.  The simulated graph's loops do not subscribe
+(``hold_while_disarmed`` false by default); config/rig.yaml turns it on.  Nodes: side A's
+position and pressure loops with it on, on one executor, fed samples with a 40 deg error and
+the latched arming state of a stand-in driver; while disarmed every P_d is the start pressure
+and every valve command the centre voltage, and the first answer once armed is the
+compensator's first sample from its start (hand-computed from paper Sec. III's outer loop,
+below).
 """
 import time
+from pathlib import Path
 
 import pytest
 import rclpy
+import yaml
+from rclpy.parameter import Parameter
 from sensor_msgs.msg import FluidPressure, JointState
 from std_msgs.msg import String
 
@@ -23,6 +28,19 @@ from dualpam_drivers.ros.runtime import make_executor
 
 KP0, KI, T = 0.08, 2e-5, 2e-3            # the paper's K_P(0), K_I (Table I) and period
 THETA_D, THETA = 40.0, 0.0               # deg: an error the vented plate cannot follow
+
+
+def test_the_simulated_graph_never_subscribes_and_the_rig_file_turns_it_on(context):
+    pos = PositionLoopNode(context=context)          # the declared default: the simulation
+    try:
+        subscribed = {t for t, _ in pos.get_subscriber_names_and_types_by_node(
+            pos.get_name(), pos.get_namespace())}
+        assert wire.DRIVER_ARMING_STATE not in subscribed and wire.JOINT_STATES in subscribed
+    finally:
+        pos.destroy_node()
+    rig_file = yaml.safe_load((Path(__file__).parents[1] / 'config' / 'rig.yaml').read_text())
+    for exe in ('position_loop', 'pressure_loop'):
+        assert rig_file[f'/**/{exe}']['ros__parameters']['hold_while_disarmed'] is True
 
 
 def test_holding_follows_the_drivers_state():
@@ -41,8 +59,9 @@ def loops():
     context = rclpy.Context()
     rclpy.init(context=context)
     executor = make_executor('events', context)
-    pos = PositionLoopNode(context=context, namespace='/pam_a')
-    prs = PressureLoopNode(context=context, namespace='/pam_a')
+    hold = [Parameter('hold_while_disarmed', value=True)]      # as config/rig.yaml sets it
+    pos = PositionLoopNode(context=context, namespace='/pam_a', parameter_overrides=hold)
+    prs = PressureLoopNode(context=context, namespace='/pam_a', parameter_overrides=hold)
     io = rclpy.create_node('stand_in_driver', context=context)
     got = {'pd': {}, 'volts': {}}
     pubs = {

@@ -100,6 +100,10 @@ FIXED_SPECS = (
               'Sample rate, Hz (the adaptive law accumulates per sample: keep 500)',
               1.0, 10000.0, read_only=True),
     ParamSpec('lockstep', False, 'Lockstep simulation (reliable QoS)', read_only=True),
+    ParamSpec('hold_while_disarmed', False,
+              'Hold at the start while /daq_driver/arming_state is not armed (the real rig: '
+              'no wind-up against the vented plate); false: never subscribe to it (the '
+              'simulated graph has no arming)', read_only=True),
 )
 SPECS = GAIN_SPECS + BOUNDS_SPECS + FIXED_SPECS
 
@@ -118,6 +122,7 @@ class PositionLoopConfig:
     p_atm_pa: float
     sample_period_s: float
     lockstep: bool
+    hold_while_disarmed: bool
 
     @classmethod
     def from_values(cls, v: dict) -> 'PositionLoopConfig':
@@ -139,4 +144,5 @@ class PositionLoopConfig:
         if not limits.p_min_kpa <= v['p_start_kpa'] <= limits.p_max_kpa:
             raise ValueError('p_start_kpa must lie within [p_min_kpa, p_max_kpa]')
         return cls(comp, v['side'], limits, v['p_start_kpa'], v['atmospheric_pressure_pa'],
-                   1.0 / v['sample_rate_hz'], v['lockstep'])
+                   1.0 / v['sample_rate_hz'], v['lockstep'],
+                   v['hold_while_disarmed'])

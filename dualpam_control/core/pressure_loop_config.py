@@ -49,6 +49,10 @@ FIXED_SPECS = (
               1.0, 10000.0, read_only=True),
     ParamSpec('lockstep', False, 'Lockstep: wait for the exact P_d (reliable QoS)',
               read_only=True),
+    ParamSpec('hold_while_disarmed', False,
+              'Hold at the start while /daq_driver/arming_state is not armed (the real rig: '
+              'no wind-up against the vented plate); false: never subscribe to it (the '
+              'simulated graph has no arming)', read_only=True),
 )
 SPECS = GAIN_SPECS + FIXED_SPECS
 
@@ -72,6 +76,7 @@ class PressureLoopConfig:
     p_atm_pa: float
     sample_period_s: float
     lockstep: bool
+    hold_while_disarmed: bool
 
     @classmethod
     def from_values(cls, v: dict) -> 'PressureLoopConfig':
@@ -82,4 +87,5 @@ class PressureLoopConfig:
         return cls(gains, v['side'], v['valve_centre_v'], v['valve_min_v'], v['valve_max_v'],
                    v['p_start_kpa'], v['reference_delay_samples'],
                    v['reference_timeout_samples'], v['atmospheric_pressure_pa'],
-                   1.0 / v['sample_rate_hz'], v['lockstep'])
+                   1.0 / v['sample_rate_hz'], v['lockstep'],
+                   v['hold_while_disarmed'])

@@ -16,9 +16,10 @@ the pressure limits and start pressure are read-only.  A repeated sample (lockst
 retransmission) is answered by repeating the last two answers (`StampGate`), never by
 computing again.
 
-On the real rig the loop holds at its start (P_d at the start pressure, the compensator reset)
-while the driver's latched ``/daq_driver/arming_state`` is not ``armed``, so it does not wind
-up against the vented plate and starts from there when armed (`ArmingHold`).
+With ``hold_while_disarmed`` (config/rig.yaml) the loop holds at its start (P_d at the start
+pressure, the compensator reset) while the driver's latched ``/daq_driver/arming_state`` is
+not ``armed``, so it does not wind up against the vented plate and starts from there when
+armed (`ArmingHold`).
 """
 from rclpy.node import Node
 from sensor_msgs.msg import FluidPressure, JointState
@@ -60,8 +61,9 @@ class PositionLoopNode(Node):
         self.create_subscription(JointState, wire.REFERENCE,
                                  lambda msg: self._on_input(_REFERENCE, msg), qos)
         self._arming = ArmingHold()
-        self.create_subscription(String, wire.DRIVER_ARMING_STATE, self._on_arming,
-                                 wire.ARMING_QOS)
+        if cfg.hold_while_disarmed:      # the rig (config/rig.yaml); the simulation has no arming
+            self.create_subscription(String, wire.DRIVER_ARMING_STATE, self._on_arming,
+                                     wire.ARMING_QOS)
         self.monitor = CycleMonitor(self, extra=lambda: {
             'method': self._comp.config.method.value,
             'kp_kpa_per_deg': self._comp.kp_kpa_per_deg,

@@ -16,8 +16,8 @@ P_d is replaced by the newest older one, and after ``reference_timeout_samples``
 without a new P_d it stops answering, so the driver's watchdog vents both PAMs.  A repeated
 sample is answered by repeating the answer (`StampGate`).
 
-On the real rig the loop holds (cleared, the centre voltage) while the driver's latched
-``/daq_driver/arming_state`` is not ``armed`` (`ArmingHold`).
+With ``hold_while_disarmed`` (config/rig.yaml) the loop holds (cleared, the centre voltage)
+while the driver's latched ``/daq_driver/arming_state`` is not ``armed`` (`ArmingHold`).
 """
 import math
 
@@ -57,8 +57,9 @@ class PressureLoopNode(Node):
         self.create_subscription(FluidPressure, wire.PRESSURE_REFERENCE, self._on_reference,
                                  qos)
         self._arming = ArmingHold()
-        self.create_subscription(String, wire.DRIVER_ARMING_STATE, self._on_arming,
-                                 wire.ARMING_QOS)
+        if cfg.hold_while_disarmed:      # the rig (config/rig.yaml); the simulation has no arming
+            self.create_subscription(String, wire.DRIVER_ARMING_STATE, self._on_arming,
+                                     wire.ARMING_QOS)
         self.monitor = CycleMonitor(self, extra=lambda: {
             'holding_disarmed': self._arming.holding})
         self._gate = StampGate()         # answers: the newest published command
