@@ -45,7 +45,7 @@ def test_the_simulated_graph_never_subscribes_and_the_rig_file_turns_it_on(conte
 
 def test_holding_follows_the_drivers_state():
     hold = ArmingHold()
-    assert not hold.holding                          # no driver state: the simulated graph
+    assert hold.holding                              # no state from the driver yet: fail safe
     for state, holding in ((DISARMED, True), (ARMED, False), (TRIPPED, True), (ARMED, False),
                            (ESTOP, True)):
         assert hold.update(state) is None
@@ -112,8 +112,9 @@ def loops():
 def test_loops_hold_at_the_start_until_armed_and_start_from_it(loops):
     sample, state, pos = loops
     start = pos.params.config.p_start_kpa
+    assert sample(1) == (pytest.approx(start, abs=1e-6), rig.VALVE_CENTRE_V)  # no state yet
     state(DISARMED)
-    for k in range(1, 40):
+    for k in range(2, 40):
         p_kpa, volts = sample(k)
         assert p_kpa == pytest.approx(start, abs=1e-6), k    # no wind-up from the 40 deg
         assert volts == rig.VALVE_CENTRE_V, k

@@ -101,7 +101,7 @@ FIXED_SPECS = (
               1.0, 10000.0, read_only=True),
     ParamSpec('lockstep', False, 'Lockstep simulation (reliable QoS)', read_only=True),
     ParamSpec('hold_while_disarmed', False,
-              'Hold at the start while /daq_driver/arming_state is not armed (the real rig: '
+              'Hold at the start until /daq_driver/arming_state says armed (the real rig: '
               'no wind-up against the vented plate); false: never subscribe to it (the '
               'simulated graph has no arming)', read_only=True),
 )

@@ -18,8 +18,8 @@ computing again.
 
 With ``hold_while_disarmed`` (config/rig.yaml) the loop holds at its start (P_d at the start
 pressure, the compensator reset) while the driver's latched ``/daq_driver/arming_state`` is
-not ``armed``, so it does not wind up against the vented plate and starts from there when
-armed (`ArmingHold`).
+not ``armed`` (and until it first arrives), so it does not wind up against the vented plate
+and starts from there when armed (`ArmingHold`).
 """
 from rclpy.node import Node
 from sensor_msgs.msg import FluidPressure, JointState
@@ -60,14 +60,15 @@ class PositionLoopNode(Node):
                                  lambda msg: self._on_input(_ANGLE, msg), qos)
         self.create_subscription(JointState, wire.REFERENCE,
                                  lambda msg: self._on_input(_REFERENCE, msg), qos)
-        self._arming = ArmingHold()
-        if cfg.hold_while_disarmed:      # the rig (config/rig.yaml); the simulation has no arming
+        self._arming = None              # the simulation has no arming
+        if cfg.hold_while_disarmed:      # the rig (config/rig.yaml)
+            self._arming = ArmingHold()
             self.create_subscription(String, wire.DRIVER_ARMING_STATE, self._on_arming,
                                      wire.ARMING_QOS)
         self.monitor = CycleMonitor(self, extra=lambda: {
             'method': self._comp.config.method.value,
             'kp_kpa_per_deg': self._comp.kp_kpa_per_deg,
-            'holding_disarmed': self._arming.holding})
+            'holding_disarmed': self._holding()})
         self._pair = StampPair()
         self._gate = StampGate(depth=2)  # answers: (P_d, K_P) of the last two samples
         # preallocated answers, refilled in turn: 3 so the gate's two stay unchanged
@@ -105,6 +106,9 @@ class PositionLoopNode(Node):
         elif arrival is Arrival.NEW and self._pair.matched(stamp):
             self._step(stamp, t0)        # else: wait for the other input of this sample
 
+    def _holding(self):
+        return self._arming is not None and self._arming.holding
+
     def _on_arming(self, msg):
         problem = self._arming.update(msg.data)
         if problem is not None:
@@ -112,7 +116,7 @@ class PositionLoopNode(Node):
 
     def _step(self, stamp, t0):
         cfg = self.params.config
-        if self._arming.holding:         # the rig is vented: hold at the start, bumpless arming
+        if self._holding():              # the rig is vented: hold at the start, bumpless arming
             self._comp.reset()
             p_kpa, kp = self._comp.p_ref_kpa, self._comp.kp_kpa_per_deg
         else:

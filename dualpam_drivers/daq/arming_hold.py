@@ -5,9 +5,10 @@ While it is anything but ``armed`` the valves are vented, so the angle and press
 follow the loops' commands: a loop that kept integrating would arm with its accumulator wound
 to a limit (P_d at p_max on one side and p_min on the other) and jolt the plate.  So the loops
 hold at their start (P_d at the start pressure, integrators and filters cleared) while the rig
-is not armed, and start from there when it is: a bumpless start at every arming.  Where no
-state was ever received (the simulated graph, whose driver has no arming) they run.  A state
-that is not one of `rig_safety.STATES` holds (fail safe).
+is not armed, and start from there when it is: a bumpless start at every arming.  Until the
+first state arrives they hold too, as they do for a state that is not one of
+`rig_safety.STATES` (fail safe).  The simulated graph, whose driver has no arming, does not
+use this at all (the loops' ``hold_while_disarmed`` is false there).
 """
 from dualpam_drivers.daq.rig_safety import ARMED, STATES
 
@@ -28,8 +29,8 @@ class ArmingHold:
 
     @property
     def holding(self) -> bool:
-        """True while a state was received and it is not ``armed``."""
-        return self.state is not None and self.state != ARMED
+        """True unless the newest state received is ``armed``."""
+        return self.state != ARMED
 
     def update(self, state: str) -> str | None:
         """Take a new state from the driver; returns a problem (one line) for an unknown state,
