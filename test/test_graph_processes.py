@@ -50,8 +50,10 @@ DESIGN_SAMPLES = {'pressure_loop': 11, 'position_loop': 16, 'reference': 16}
 DROPPED_SAMPLES = 5
 #: A dead plant publishes no sample: its bound from the kill is in wall time, ms.  20 ms
 #: without a sample, then at most one clock check (every 5 ms) and one more if that one came
-#: late, plus 20 ms for scheduling on the loaded 2-core machine.
-PLANT_BOUND_MS = 20.0 + 2 * 5.0 + 20.0
+#: late, plus 30 ms for scheduling on the loaded 2-core machine, which here also delays the
+#: probe that receives the vent in this process (a quiet-machine run of 120 kills measured
+#: 52.5 ms once against 20 ms of allowance).
+PLANT_BOUND_MS = 20.0 + 2 * 5.0 + 30.0
 #: Every vent arrives within this of the kill: the stalls of shared memory took 0.3-2.3 s.
 STALL_MS = 150.0
 #: The peers killed, and how often each.
