@@ -17,8 +17,6 @@ the same conditions as the graph: the floor of every node.
 """
 import math
 import multiprocessing
-import os
-import signal
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -29,6 +27,7 @@ from sensor_msgs.msg import JointState
 
 from dualpam_drivers.ros import wire
 from dualpam_drivers.ros.runtime import run_nodes
+from dualpam_sim.graph.bench_processes import discard_output, stop_workers
 
 __all__ = ['FloorResult', 'PingNode', 'RelayNode', 'RoundTrip', 'measure_floor',
            'measure_round_trip']
@@ -94,9 +93,7 @@ class PingNode(Node):
 
 def _pair_process(which: str, rate_hz: float, lockstep: bool, counts: dict) -> None:
     """Body of one floor process: ``ping``, ``relay`` or ``both`` nodes; output discarded."""
-    devnull = os.open(os.devnull, os.O_WRONLY)
-    os.dup2(devnull, 1)
-    os.dup2(devnull, 2)
+    discard_output()
     factories = []
     if which in ('ping', 'both'):
         factories.append(lambda ctx: PingNode(rate_hz, lockstep, counts['ping'], context=ctx))
@@ -145,14 +142,7 @@ class _Pair:
         return self
 
     def __exit__(self, *exc) -> None:
-        for p in self.procs.values():
-            if p.is_alive():
-                os.kill(p.pid, signal.SIGINT)
-        for p in self.procs.values():
-            p.join(5.0)
-            if p.is_alive():
-                p.kill()
-                p.join()
+        stop_workers(self.procs.values())
 
     def alive(self) -> bool:
         return all(p.is_alive() for p in self.procs.values())

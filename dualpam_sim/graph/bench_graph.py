@@ -39,7 +39,6 @@ import argparse
 import math
 import multiprocessing
 import os
-import signal
 import subprocess
 import time
 from collections.abc import Callable, Mapping
@@ -52,6 +51,7 @@ from dualpam_drivers import rig
 from dualpam_drivers.errors import CommandError
 from dualpam_drivers.ros.runtime import diagnostic_values, make_executor
 from dualpam_sim.graph.bench_floor import measure_floor, measure_round_trip
+from dualpam_sim.graph.bench_processes import discard_output, stop_workers
 from dualpam_sim.graph.bench_skeleton import SkeletonResult, measure_skeleton
 from dualpam_sim.graph.bringup import GraphOptions, ProcessGraph, run_single_process
 from dualpam_sim.graph.cpu_pinning import add_pin_option, pin_cpus
@@ -313,9 +313,7 @@ def run_separate(probe: DiagnosticsProbe, rate: float, seconds: float, warmup: f
 
 def _single_process_graph(options: GraphOptions) -> None:
     """Body of the single-process graph's own process; its output is discarded."""
-    devnull = os.open(os.devnull, os.O_WRONLY)
-    os.dup2(devnull, 1)
-    os.dup2(devnull, 2)
+    discard_output()
     raise SystemExit(run_single_process(options))
 
 
@@ -339,12 +337,7 @@ def run_single(probe: DiagnosticsProbe, rate: float, seconds: float, warmup: flo
             wiring = probe.wiring(lockstep=False)
             rates = _cycle_rates(probe, {'graph': '/plant'}, since)
     finally:
-        if proc.is_alive():
-            os.kill(proc.pid, signal.SIGINT)    # the graph stops cleanly (the driver vents)
-            proc.join(5.0)
-        if proc.is_alive():
-            proc.kill()
-        proc.join()
+        stop_workers([proc])             # the graph stops cleanly (the driver vents)
     return {'driver': _driver_result(probe), 'rtf': _rtf(probe, 1.0 / rate), 'wall_s': wall,
             'usage': usage, 'wiring': wiring, 'rates': rates if not lockstep else {}}
 

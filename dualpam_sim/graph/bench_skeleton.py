@@ -33,7 +33,6 @@ meet them on this machine.  If it meets them, the gap is in the nodes.
 import math
 import multiprocessing
 import os
-import signal
 import time
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
@@ -49,6 +48,7 @@ from dualpam_drivers.ros import wire
 from dualpam_drivers.ros.runtime import run_nodes
 from dualpam_drivers.sampling.latency import AnswerLatency
 from dualpam_drivers.sampling.stamp_pair import StampPair
+from dualpam_sim.graph.bench_processes import discard_output, stop_workers
 from dualpam_sim.graph.cpu_pinning import other_cpus
 from dualpam_sim.graph.node_table import CRITICAL, GRAPH, graph_name
 
@@ -284,9 +284,7 @@ def _skeleton_process(roles: tuple, rate_hz: float, skip: int, window: int, conn
                       cpus: tuple, rt_priority: int) -> None:
     """Body of one skeleton process: nodes `roles`; `conn` (the driver's process only) gets
     the driver's reports; on `cpus` (() for any), at SCHED_FIFO `rt_priority` (0: normal)."""
-    devnull = os.open(os.devnull, os.O_WRONLY)
-    os.dup2(devnull, 1)
-    os.dup2(devnull, 2)
+    discard_output()
     if cpus:                             # before rclpy starts its threads: they inherit these
         os.sched_setaffinity(0, cpus)
     if rt_priority:
@@ -329,14 +327,7 @@ class _Skeleton:
         return self
 
     def __exit__(self, *exc) -> None:
-        for p in self.procs.values():
-            if p.is_alive():
-                os.kill(p.pid, signal.SIGINT)
-        for p in self.procs.values():
-            p.join(5.0)
-            if p.is_alive():
-                p.kill()
-                p.join()
+        stop_workers(self.procs.values())
 
     def receive(self, what: str, timeout_s: float) -> tuple | None:
         """The driver's report `what` (``(what, summary)``), or None after `timeout_s` (s) or
