@@ -19,17 +19,16 @@ computing again.
 With ``hold_while_disarmed`` (config/rig.yaml) the loop holds at its start (P_d at the start
 pressure, the compensator reset) while the driver's latched ``/daq_driver/arming_state`` is
 not ``armed`` (and until it first arrives), so it does not wind up against the vented plate
-and starts from there when armed (`ArmingHold`).
+and starts from there when armed (`ArmingWatch`).
 """
 from rclpy.node import Node
 from sensor_msgs.msg import FluidPressure, JointState
-from std_msgs.msg import String
 
 from dualpam_control.core.compensator_single import SingleCompensator
 from dualpam_control.core.position_loop_config import SPECS, PositionLoopConfig
 from dualpam_drivers import units
-from dualpam_drivers.daq.arming_hold import ArmingHold
 from dualpam_drivers.ros import wire
+from dualpam_drivers.ros.arming_watch import ArmingWatch
 from dualpam_drivers.ros.executable import run_main
 from dualpam_drivers.ros.params import ValidatedParameters
 from dualpam_drivers.ros.runtime import CycleMonitor, run_nodes
@@ -60,15 +59,12 @@ class PositionLoopNode(Node):
                                  lambda msg: self._on_input(_ANGLE, msg), qos)
         self.create_subscription(JointState, wire.REFERENCE,
                                  lambda msg: self._on_input(_REFERENCE, msg), qos)
-        self._arming = None              # the simulation has no arming
-        if cfg.hold_while_disarmed:      # the rig (config/rig.yaml)
-            self._arming = ArmingHold()
-            self.create_subscription(String, wire.DRIVER_ARMING_STATE, self._on_arming,
-                                     wire.ARMING_QOS)
+        # the rig (config/rig.yaml); the simulation has no arming
+        self._arming = ArmingWatch(self, cfg.hold_while_disarmed)
         self.monitor = CycleMonitor(self, extra=lambda: {
             'method': self._comp.config.method.value,
             'kp_kpa_per_deg': self._comp.kp_kpa_per_deg,
-            'holding_disarmed': self._holding()})
+            'holding_disarmed': self._arming.holding})
         self._pair = StampPair()
         self._gate = StampGate(depth=2)  # answers: (P_d, K_P) of the last two samples
         # preallocated answers, refilled in turn: 3 so the gate's two stay unchanged
@@ -106,17 +102,9 @@ class PositionLoopNode(Node):
         elif arrival is Arrival.NEW and self._pair.matched(stamp):
             self._step(stamp, t0)        # else: wait for the other input of this sample
 
-    def _holding(self):
-        return self._arming is not None and self._arming.holding
-
-    def _on_arming(self, msg):
-        problem = self._arming.update(msg.data)
-        if problem is not None:
-            self.get_logger().error(problem)
-
     def _step(self, stamp, t0):
         cfg = self.params.config
-        if self._holding():              # the rig is vented: hold at the start, bumpless arming
+        if self._arming.holding:         # the rig is vented: hold at the start, bumpless arming
             self._comp.reset()
             p_kpa, kp = self._comp.p_ref_kpa, self._comp.kp_kpa_per_deg
         else:

@@ -18,20 +18,19 @@ sample is answered by repeating the answer (`StampGate`).
 
 With ``hold_while_disarmed`` (config/rig.yaml) the loop holds (cleared, the centre voltage)
 while the driver's latched ``/daq_driver/arming_state`` is not ``armed``, and until it first
-arrives (`ArmingHold`).
+arrives (`ArmingWatch`).
 """
 import math
 
 from rclpy.node import Node
 from sensor_msgs.msg import FluidPressure, JointState
-from std_msgs.msg import String
 
 from dualpam_control.core.pressure_loop_config import SPECS, PressureLoopConfig
 from dualpam_control.core.pressure_loop_single import SinglePressureLoop
 from dualpam_control.core.reference_delay import ReferenceDelay
 from dualpam_drivers import units
-from dualpam_drivers.daq.arming_hold import ArmingHold
 from dualpam_drivers.ros import wire
+from dualpam_drivers.ros.arming_watch import ArmingWatch
 from dualpam_drivers.ros.executable import run_main
 from dualpam_drivers.ros.params import ValidatedParameters
 from dualpam_drivers.ros.runtime import CycleMonitor, run_nodes
@@ -57,13 +56,10 @@ class PressureLoopNode(Node):
         self.create_subscription(FluidPressure, wire.PRESSURE, self._on_pressure, qos)
         self.create_subscription(FluidPressure, wire.PRESSURE_REFERENCE, self._on_reference,
                                  qos)
-        self._arming = None              # the simulation has no arming
-        if cfg.hold_while_disarmed:      # the rig (config/rig.yaml)
-            self._arming = ArmingHold()
-            self.create_subscription(String, wire.DRIVER_ARMING_STATE, self._on_arming,
-                                     wire.ARMING_QOS)
+        # the rig (config/rig.yaml); the simulation has no arming
+        self._arming = ArmingWatch(self, cfg.hold_while_disarmed)
         self.monitor = CycleMonitor(self, extra=lambda: {
-            'holding_disarmed': self._holding()})
+            'holding_disarmed': self._arming.holding})
         self._gate = StampGate()         # answers: the newest published command
         self._delay = ReferenceDelay(cfg.delay, cfg.p_start_kpa, cfg.timeout_samples,
                                      cfg.lockstep)
@@ -99,16 +95,8 @@ class PressureLoopNode(Node):
         if choice.p_ref_kpa is not None:
             self._answer(stamp, p_kpa, t0, choice.p_ref_kpa)
 
-    def _holding(self):
-        return self._arming is not None and self._arming.holding
-
-    def _on_arming(self, msg):
-        problem = self._arming.update(msg.data)
-        if problem is not None:
-            self.get_logger().error(problem)
-
     def _answer(self, stamp, p_kpa, t0, p_ref_kpa):
-        if self._holding():              # the rig is vented: hold at the centre, cleared
+        if self._arming.holding:         # the rig is vented: hold at the centre, cleared
             self._loop.reset()
             volts = self._loop.volts
         else:
