@@ -92,6 +92,7 @@ class RigSafety:
         self.reason: str | None = None   # why tripped or stopped
         self.problem: str | None = 'no sample yet'   # what the newest sample fails
         self.fatal: str | None = None    # a latched board fault
+        self.fatal_kind: str | None = None   # its kind (a key of `TRIP_KINDS`)
         self.counts = dict.fromkeys(TRIP_KINDS, 0)
         self._stale = 0                  # samples since the newest angle sample
 
@@ -140,7 +141,7 @@ class RigSafety:
         if kind not in TRIP_KINDS:
             raise ValueError(f'unknown trip kind {kind!r}')
         if kind in FATAL and self.fatal is None:
-            self.fatal = f'{kind}: {detail}'
+            self.fatal, self.fatal_kind = f'{kind}: {detail}', kind
             self.counts[kind] += 1
             if self.state != ESTOP:
                 self.state, self.reason = TRIPPED, self.fatal

@@ -213,7 +213,9 @@ class ContecBackend(ArmingBackend):
             got, last, waiting = got + n, n - 1, waiting - n
         status = caio.ai_status(ai)
         for bit, kind, detail in _STATUS_FAULTS:
-            if status & bit:
+            # the status bit backs up a lost event: a fault its event already latched is
+            # the same fault, not a second one
+            if status & bit and self.safety.fatal_kind != kind:
                 self._fault(kind, detail)
         if got == 0:
             return
