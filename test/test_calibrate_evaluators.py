@@ -1,5 +1,7 @@
 """The parallel evaluations of a calibration give what one evaluation in this process gives:
 two local worker processes, and a Ray instance started on this machine (``--ray local``)."""
+import threading
+
 import numpy as np
 import pytest
 
@@ -31,6 +33,26 @@ def test_two_local_workers_give_the_residuals_of_this_process(problem_and_sets):
     for g, e in zip(got, expected):
         np.testing.assert_array_equal(g, e)
     assert not np.allclose(expected[0], expected[1])          # the sets differ in effect
+
+
+#: Held by this process's main thread in the test below; a forked worker would inherit it held.
+_LOCK = threading.Lock()
+
+
+class _NeedsTheLock:
+    """A problem whose evaluation takes `_LOCK` (as the middleware's locks would be taken)."""
+
+    def residuals(self, values):
+        if not _LOCK.acquire(timeout=5.0):
+            raise RuntimeError('the worker inherited a held lock')
+        _LOCK.release()
+        return [float(v) for v in values]
+
+
+def test_workers_do_not_inherit_the_locks_this_process_holds():
+    with _LOCK, LocalEvaluator(_NeedsTheLock(), workers=2) as evaluator:
+        got = evaluator.map([[1.0], [2.0]])
+    assert [list(g) for g in got] == [[1.0], [2.0]]
 
 
 def test_a_local_ray_instance_gives_the_same_residuals(problem_and_sets):

@@ -10,6 +10,7 @@ a Ray cluster through Ray's standard client (``ray.init(address=...)``): start o
 Ray instance in this process for the run); dualpam must be installed on every node.
 """
 import argparse
+import multiprocessing
 import os
 import socket
 from concurrent.futures import ProcessPoolExecutor
@@ -47,14 +48,21 @@ def _evaluate(problem, values):
 
 
 class LocalEvaluator:
-    """Evaluate in `workers` local processes (in this process when `workers` is 1)."""
+    """Evaluate in `workers` local processes (in this process when `workers` is 1).
+
+    The workers are spawned, not forked: a fork copies the locks that other threads of this
+    process hold (rclpy's and the DDS middleware's, in a node or a test run), and a worker
+    that needs one of them waits forever.
+    """
 
     def __init__(self, problem, workers: int = 1) -> None:
         if int(workers) != workers or workers < 1:
             raise CommandError(f'--workers must be a positive integer, got {workers!r}')
         self.problem = problem
         self.workers = int(workers)
-        self._pool = ProcessPoolExecutor(self.workers) if self.workers > 1 else None
+        self._pool = (ProcessPoolExecutor(self.workers,
+                                          mp_context=multiprocessing.get_context('spawn'))
+                      if self.workers > 1 else None)
 
     def map(self, value_sets: Sequence[Sequence[float]]) -> list[np.ndarray]:
         """Residuals of each parameter set, in order."""
