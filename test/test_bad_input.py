@@ -32,6 +32,7 @@ from dualpam_drivers.bags.reader import MAGIC, open_bag
 from dualpam_drivers.bags.writer import BagWriter
 from dualpam_drivers.parameters import checked_build, defaults
 from dualpam_drivers.ros import bag_messages
+from dualpam_drivers.ros.stop_signals import STOP_SIGNALS
 from dualpam_sim.experiments import demo
 from dualpam_sim.tools import cli
 
@@ -460,8 +461,8 @@ def test_reindex_refuses_what_it_cannot_recover_untouched(tmp_path):
 
 @contextlib.contextmanager
 def node_process_signals():
-    """A node entry point takes SIGINT/SIGTERM for the process; give them back afterwards."""
-    saved = {sig: signal.getsignal(sig) for sig in (signal.SIGINT, signal.SIGTERM)}
+    """A node entry point takes the stop signals for the process; give them back afterwards."""
+    saved = {sig: signal.getsignal(sig) for sig in STOP_SIGNALS}
     try:
         yield
     finally:

@@ -212,8 +212,10 @@ def finish(probe, sim, rec):
 
 # --- dualpam sim ---------------------------------------------------------------------------
 
-@pytest.mark.parametrize('sig', SIGNALS, ids=lambda s: s.name)
-@pytest.mark.parametrize('mode', [(), ('--single-process',)], ids=['processes', 'single'])
+@pytest.mark.parametrize('mode, sig', [
+    pytest.param(mode, sig, id=f'{name}-{sig.name}')
+    for name, mode in (('processes', ()), ('single', ('--single-process',)))
+    for sig in SIGNALS] + [pytest.param((), signal.SIGHUP, id='processes-SIGHUP')])
 def test_a_stop_signal_to_dualpam_sim_vents_first_and_the_vent_is_recorded(
         mode, sig, probe, tmp_path):
     sim, rec = start_sim(tmp_path, probe, *mode)

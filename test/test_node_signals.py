@@ -1,18 +1,19 @@
-"""Every node executable ends cleanly on SIGINT and on SIGTERM: at start-up and while running.
+"""Every node executable ends cleanly on SIGINT, SIGTERM and SIGHUP: at start-up and while running.
 
 Each of the seven console scripts (the installed copy: run ``./run dualpam --help`` first) is
 started as ``ros2 run`` starts it, then signalled:
 
-- at start-up: the moment the process catches both signals, which must come before rclpy is
+- at start-up: the moment the process catches the three signals, which must come before rclpy is
   even loaded (a signal during the imports used to end the process with a traceback or -2/-15);
 - while running (visible in the ROS graph), and then a second time once the process has
-  finished its work and ignores both signals: the second signal ``ros2 launch`` sends after the
+  finished its work and ignores them: the second signal ``ros2 launch`` sends after the
   terminal's Ctrl-C reached the whole process group (it used to kill the finalising
   interpreter: exit code -2, no traceback).
 
 Every run must exit with code 0 and no traceback; the DAQ driver must vent both PAMs (its log
 line at start-up, where no subscriber can have matched yet; an AO message with the vent volts
-at a test subscriber while running).
+at a test subscriber while running). A driver started with SIGHUP ignored (``nohup``) keeps
+running through a hangup.
 """
 import signal
 import subprocess
@@ -33,7 +34,7 @@ from dualpam_drivers.ros.runtime import make_executor
 from dualpam_sim.graph.node_table import NODES
 
 BIN = Path(sys.executable).parent
-SIGNALS = (signal.SIGINT, signal.SIGTERM)
+SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
 VENT_V = [0.0, 0.0]                      # the driver's default vent_v on both valves
 PLAYED = '/signal_test/played'
 #: The plant publishes its samples where no driver listens, so each node here runs alone.
@@ -51,7 +52,7 @@ def _mask(pid, field):
     return set()
 
 
-def _ignores_both(pid):
+def _ignores_all(pid):
     try:
         return _mask(pid, 'SigIgn') == set(SIGNALS)
     except FileNotFoundError:
@@ -97,11 +98,12 @@ def _argv(exe, bag, out_dir):
     return [str(BIN / exe), '--ros-args', *args.get(exe, ['-p', 'lockstep:=true'])]
 
 
-def _start(exe, bag, out_dir):
+def _start(exe, bag, out_dir, hangup_ignored=False):
     out_dir.mkdir(parents=True)
     err = open(out_dir / 'stderr', 'w+')
+    ignore = (lambda: signal.signal(signal.SIGHUP, signal.SIG_IGN)) if hangup_ignored else None
     proc = subprocess.Popen(_argv(exe, bag, out_dir), stdout=subprocess.DEVNULL, stderr=err,
-                            cwd=out_dir)
+                            cwd=out_dir, preexec_fn=ignore)
     proc.err = err
     return proc
 
@@ -127,7 +129,7 @@ def test_a_signal_during_start_up_ends_the_node_cleanly(exe, sig, bag, tmp_path)
     for attempt in range(3):
         proc = _start(exe, bag, tmp_path / f'run{attempt}')
         assert _wait_for(lambda: _mask(proc.pid, 'SigCgt') == set(SIGNALS), proc), \
-            'the process never caught SIGINT and SIGTERM'
+            'the process never caught SIGINT, SIGTERM and SIGHUP'
         early = not _rclpy_loaded(proc.pid)
         proc.send_signal(sig)
         code, err = _finish(proc)
@@ -137,6 +139,20 @@ def test_a_signal_during_start_up_ends_the_node_cleanly(exe, sig, bag, tmp_path)
         if early:
             break
     assert early, 'the signals were caught only after rclpy was loaded'
+
+
+def test_a_driver_started_under_nohup_keeps_running_through_a_hangup(bag, tmp_path):
+    proc = _start('daq_driver', bag, tmp_path / 'run', hangup_ignored=True)
+    caught = {signal.SIGINT, signal.SIGTERM}
+    assert _wait_for(lambda: _mask(proc.pid, 'SigCgt') == caught, proc), \
+        'the process never caught SIGINT and SIGTERM'
+    assert _mask(proc.pid, 'SigIgn') == {signal.SIGHUP}
+    proc.send_signal(signal.SIGHUP)
+    time.sleep(0.5)
+    assert proc.poll() is None, 'a hangup ended a driver started under nohup'
+    proc.send_signal(signal.SIGINT)
+    code, err = _finish(proc)
+    assert code == 0 and 'Traceback' not in err and 'both PAMs vented' in err, err
 
 
 @pytest.mark.parametrize('sig', SIGNALS, ids=lambda s: s.name)
@@ -173,7 +189,7 @@ def test_a_signal_while_running_and_a_second_one_end_every_node_cleanly(sig, bag
             for exe, proc in list(pending.items()):
                 if proc.poll() is not None:
                     del pending[exe]                 # gone before it was seen ignoring
-                elif _ignores_both(proc.pid):
+                elif _ignores_all(proc.pid):
                     proc.send_signal(sig)            # the second signal, while finalising
                     resignalled.add(exe)
                     del pending[exe]

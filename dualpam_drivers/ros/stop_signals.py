@@ -1,4 +1,4 @@
-"""SIGINT and SIGTERM as a stop request, for the whole life of a node process.
+"""SIGINT, SIGTERM and SIGHUP as a stop request, for the whole life of a node process.
 
 Python's defaults end a process badly: SIGINT raises KeyboardInterrupt wherever the main thread
 is (a traceback, exit code -2 from the re-raised signal), SIGTERM kills it without cleanup
@@ -12,14 +12,18 @@ the node modules are imported: `dualpam_drivers.ros.executable`), lets its loop 
 request and its nodes close (the DAQ driver vents both PAMs there), and ignores both signals
 once it is done (`ignore_stop_signals`), before the interpreter finalises.
 
+SIGHUP (the terminal that started the node was closed) is a stop request too: by default it
+would kill the process without cleanup, and the driver would leave the valves where they were.
+A process started with SIGHUP ignored (``nohup``, a daemon) keeps ignoring it.
+
 No rclpy here: this module is imported before rclpy is.
 """
 import signal
 
 __all__ = ['STOP_SIGNALS', 'StopRequest', 'ignore_stop_signals', 'stop_request']
 
-#: The signals that ask a node process to stop.
-STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM)
+#: The signals that ask a node process to stop (SIGHUP only if it is not ignored at start).
+STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
 
 
 class StopRequest:
@@ -40,7 +44,7 @@ _REQUEST = None
 
 
 def stop_request() -> StopRequest:
-    """The process's `StopRequest`, catching SIGINT and SIGTERM from the first call on.
+    """The process's `StopRequest`, catching the stop signals from the first call on.
 
     Signal handlers belong to the process, so there is one request per process: every later
     call returns the same object, and a signal caught before (during imports, say) stays
@@ -50,11 +54,13 @@ def stop_request() -> StopRequest:
     if _REQUEST is None:
         _REQUEST = StopRequest()
         for sig in STOP_SIGNALS:
+            if sig == signal.SIGHUP and signal.getsignal(sig) == signal.SIG_IGN:
+                continue                                 # nohup: the hangup stays ignored
             signal.signal(sig, _REQUEST._handle)
     return _REQUEST
 
 
 def ignore_stop_signals() -> None:
-    """Ignore SIGINT and SIGTERM from now on (a node process that has finished its work)."""
+    """Ignore every stop signal from now on (a node process that has finished its work)."""
     for sig in STOP_SIGNALS:
         signal.signal(sig, signal.SIG_IGN)

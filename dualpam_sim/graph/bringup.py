@@ -505,10 +505,11 @@ def run_graph(options: GraphOptions, single_process: bool = False, respawn: bool
     prog : str
         Prefix of the lines printed on the way.
 
-    SIGINT and SIGTERM are a stop request from here on (`stop_signals.stop_request`); the run
-    then ends `stopped_by` that signal.  In one process the nodes close (the driver vents)
-    before this returns, whatever ended the run, an exception in a node included; with
-    separate processes `ProcessGraph.stop` stops the driver first.
+    SIGINT, SIGTERM and SIGHUP are a stop request from here on
+    (`stop_signals.stop_request`); the run then ends `stopped_by` that signal.  In one process
+    the nodes close (the driver vents) before this returns, whatever ended the run, an
+    exception in a node included; with separate processes `ProcessGraph.stop` stops the
+    driver first.
     """
     check_timeout(timeout_s)
     if respawn and single_process:

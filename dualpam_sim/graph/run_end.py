@@ -39,7 +39,7 @@ def finished() -> RunEnd:
 
 
 def stopped_by(signum: int) -> RunEnd:
-    """A stop signal (SIGINT, SIGTERM) ended the run: exit code 128 + `signum`."""
+    """A stop signal (SIGINT, SIGTERM, SIGHUP) ended the run: exit code 128 + `signum`."""
     return RunEnd(128 + int(signum), f'stopped by {signal.Signals(signum).name}')
 
 
