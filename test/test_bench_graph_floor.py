@@ -19,8 +19,10 @@ def test_real_time_factor_ignores_a_late_status_of_the_previous_run():
     probe = _Probe([(0.0, 5000), (1.0, 250), (2.0, 750)])
     assert bench_graph._rtf(probe, 2e-3) == pytest.approx(1.0)
     assert bench_graph._rtf(_Probe([(0.0, 100), (0.5, 600)]), 2e-3) == pytest.approx(2.0)
-    assert bench_graph._rtf(_Probe([(0.0, 100)]), 2e-3) != bench_graph._rtf(
-        _Probe([(0.0, 100)]), 2e-3)                      # NaN with one status
+    one = bench_graph._rtf(_Probe([(0.0, 100)]), 2e-3)
+    assert one != one                                    # NaN with one status
+    assert bench_graph.rtf_text(one).startswith('n/a (fewer than two plant statuses')
+    assert bench_graph.rtf_text(3.414) == '3.41x'
 
 
 def test_lockstep_floor_is_the_longer_of_the_path_and_the_cpu():

@@ -61,7 +61,7 @@ from dualpam_sim.tools.doc_blocks import add_doc_option, check_block, write_doc_
 
 __all__ = ['GOAL_SHARE', 'GOAL_P99_S', 'GOAL_RSS_MB', 'GOAL_RTF', 'GOAL_FLOOR_RATIO',
            'DiagnosticsProbe', 'add_arguments', 'lockstep_rtf_floor', 'meets_goals',
-           'process_usage', 'results_markdown', 'run', 'run_separate', 'run_single']
+           'process_usage', 'results_markdown', 'rtf_text', 'run', 'run_separate', 'run_single']
 
 GOAL_SHARE = 0.995
 GOAL_P99_S = 1.5e-3
@@ -99,8 +99,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                              'no sweep)')
     parser.add_argument('--sweep-duration', type=float, default=10.0, metavar='S',
                         help='length of each sweep run, s')
-    parser.add_argument('--lockstep-duration', type=float, default=10.0, metavar='S',
-                        help='simulated seconds of each lockstep run, s (0: none)')
+    parser.add_argument('--lockstep-duration', type=float, default=20.0, metavar='S',
+                        help='simulated seconds of each lockstep run, s (0: none; the plant '
+                             'reports once a second, so a factor needs two of its reports: '
+                             '20 s or more)')
     parser.add_argument('--floor-duration', type=float, default=5.0, metavar='S',
                         help="measuring window of rclpy's floor (relay pair), s")
     parser.add_argument('--skeleton-duration', type=float, default=10.0, metavar='S',
@@ -238,6 +240,13 @@ def _rtf(probe: DiagnosticsProbe, period_s: float) -> float:
     if len(hist) < 2 or hist[-1][0] <= hist[0][0]:
         return math.nan
     return (hist[-1][1] - hist[0][1]) * period_s / (hist[-1][0] - hist[0][0])
+
+
+def rtf_text(rtf: float) -> str:
+    """A real-time factor as printed: ``3.41x``, or why there is none (NaN from `_rtf`)."""
+    if math.isnan(rtf):
+        return 'n/a (fewer than two plant statuses: use a longer --lockstep-duration)'
+    return f'{rtf:.2f}x'
 
 
 def _measure(probe: DiagnosticsProbe, rate: float, seconds: float, warmup: float,
@@ -557,7 +566,7 @@ def results_markdown(results: Mapping, command: str, load_before: float) -> str:
     if results['lockstep']:
         parts.append(f"**Lockstep real-time factor** ({results['lockstep_duration_s']:g} s "
                      'simulated, goal >= ' f'{GOAL_RTF:g}x): ' + ', '.join(
-                         f"{mode} {rtf:.2f}x (rclpy's floor allows {best:.2f}x)"
+                         f"{mode} {rtf_text(rtf)} (rclpy's floor allows {best:.2f}x)"
                          for mode, (rtf, best) in results['lockstep'].items()) + '.')
     return '\n\n'.join(parts)
 
@@ -651,7 +660,7 @@ def run(args: argparse.Namespace) -> int:
                                       res['wiring'], 1.0 / args.rate, single,
                                       os.cpu_count() or 1)
             results['lockstep'][mode] = (res['rtf'], best)
-            print(f'lockstep real-time factor, {mode}: {res["rtf"]:.2f}x '
+            print(f'lockstep real-time factor, {mode}: {rtf_text(res["rtf"])} '
                   f"(goal >= {GOAL_RTF:g}x; rclpy's floor allows {best:.2f}x)")
         print(f'# load average after: {os.getloadavg()[0]:.2f}')
     finally:
