@@ -20,14 +20,12 @@
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
-  <exec_depend>python3-zstandard</exec_depend>
   <exec_depend>python3-psutil</exec_depend>
   <exec_depend>python3-smbus2</exec_depend>
   <exec_depend>python3-serial</exec_depend>
   <exec_depend>python3-scipy</exec_depend>
-  <!-- dualpam calibrate: CMA-ES and Ray have no rosdep keys; pip installs them (requirements.txt) -->
-  <exec_depend>python3-cma-pip</exec_depend>
-  <exec_depend>python3-ray-pip</exec_depend>
+  <!-- mcap, zstandard (bags), cma and ray (dualpam calibrate) have no rosdep keys in
+       rosdistro (rosdep/python.yaml, 2026-08): pip installs them from requirements.txt -->
 
   <test_depend>python3-pytest</test_depend>
 
