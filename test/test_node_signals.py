@@ -13,8 +13,10 @@ started as ``ros2 run`` starts it, then signalled:
 Every run must exit with code 0 and no traceback; the DAQ driver must vent both PAMs (its log
 line at start-up, where no subscriber can have matched yet; an AO message with the vent volts
 at a test subscriber while running). A driver started with SIGHUP ignored (``nohup``) keeps
-running through a hangup.
+running through a hangup. A driver started by ``ros2 run`` (a stand-in named ``ros2``) stops and
+vents when ``ros2 run`` is terminated; started by any other parent, it keeps running.
 """
+import os
 import signal
 import subprocess
 import sys
@@ -30,6 +32,7 @@ from std_msgs.msg import Float64
 
 from dualpam_drivers.bags.writer import BagWriter
 from dualpam_drivers.ros import wire
+from dualpam_drivers.ros.parent_death import is_ros2_run
 from dualpam_drivers.ros.runtime import make_executor
 from dualpam_sim.graph.node_table import NODES
 
@@ -153,6 +156,60 @@ def test_a_driver_started_under_nohup_keeps_running_through_a_hangup(bag, tmp_pa
     proc.send_signal(signal.SIGINT)
     code, err = _finish(proc)
     assert code == 0 and 'Traceback' not in err and 'both PAMs vented' in err, err
+
+
+#: A stand-in for ``ros2 run``: starts ``argv[2:]`` as its child, prints the child's pid, waits.
+_PARENT = f"""#!{sys.executable}
+import subprocess, sys
+child = subprocess.Popen(sys.argv[2:])
+print(child.pid, flush=True)
+child.wait()
+"""
+
+
+def _gone(pid):
+    """True once `pid` has exited (absent, or a zombie nobody reaped)."""
+    try:
+        with open(f'/proc/{pid}/stat') as f:
+            return f.read().rpartition(')')[2].split()[0] == 'Z'
+    except FileNotFoundError:
+        return True
+
+
+@pytest.mark.parametrize('parent, follows', [('ros2', True), ('launcher', False)])
+def test_a_driver_started_by_ros2_run_stops_and_vents_when_ros2_run_is_terminated(
+        parent, follows, bag, tmp_path):
+    script = tmp_path / parent
+    script.write_text(_PARENT)
+    script.chmod(0o755)
+    err = open(tmp_path / 'stderr', 'w+')
+    proc = subprocess.Popen([str(script), 'run', *_argv('daq_driver', bag, tmp_path)],
+                            stdout=subprocess.PIPE, stderr=err, text=True)
+    node = int(proc.stdout.readline())
+    try:
+        assert _wait_for(lambda: _rclpy_loaded(node), proc), 'the driver never started'
+        proc.send_signal(signal.SIGTERM)                 # ros2 run dies; it passes nothing on
+        proc.wait(timeout=10)
+        end = time.monotonic() + 20.0
+        while not _gone(node) and time.monotonic() < end:
+            time.sleep(0.01)
+        assert _gone(node) == follows
+    finally:
+        if not _gone(node):
+            os.kill(node, signal.SIGKILL)
+    err.seek(0)
+    text = err.read()
+    err.close()
+    assert ('both PAMs vented' in text) == follows and 'Traceback' not in text, text
+
+
+def test_only_ros2_run_is_taken_for_ros2_run():
+    assert is_ros2_run(['/usr/bin/python3', '/opt/ros/jazzy/bin/ros2', 'run', 'dualpam', 'x'])
+    assert is_ros2_run(['ros2', 'run', 'dualpam', 'daq_driver', '--ros-args'])
+    assert not is_ros2_run(['/opt/ros/jazzy/bin/ros2', 'launch', 'dualpam', 'rig.launch.py'])
+    assert not is_ros2_run(['/bin/bash', 'run'])
+    assert not is_ros2_run(['/usr/bin/python3', '/tmp/ros2run', 'run'])
+    assert not is_ros2_run([])
 
 
 @pytest.mark.parametrize('sig', SIGNALS, ids=lambda s: s.name)

@@ -4,6 +4,8 @@
 module (rclpy and numpy take a few hundred ms to import: a signal then used to end the process
 with a traceback or a -2/-15 exit code), runs the module's ``main(argv)``, and ignores both
 signals once that has returned, so a late second signal cannot kill the finalising interpreter.
+Started by ``ros2 run``, the process also gets SIGTERM when ``ros2 run`` dies
+(`parent_death.follow_ros2_run`).
 
 Only the interpreter's own start-up (about 25 ms from exec here, before the console script's
 first line runs) is left to the default dispositions: no Python code can act earlier.
@@ -18,6 +20,7 @@ import importlib
 import sys
 from collections.abc import Callable, Sequence
 
+from dualpam_drivers.ros.parent_death import follow_ros2_run
 from dualpam_drivers.ros.stop_signals import ignore_stop_signals, stop_request
 
 __all__ = ['run_main', 'run_module']
@@ -30,6 +33,7 @@ def run_main(main: Callable[[list | None], object], argv: Sequence[str] | None =
     ``SystemExit`` raised by `main` passes through (after the signals are ignored).
     """
     stop_request()
+    follow_ros2_run()
     try:
         return main(None if argv is None else list(argv))
     finally:

@@ -3,26 +3,18 @@
 A child runs in a process group of its own, so a terminal's Ctrl-C (sent to the foreground
 process group) reaches only the supervising command, which then stops its children in the
 vent-first order (`dualpam_sim.graph.bringup.ProcessGraph.stop`): the driver, then the other
-nodes, then the recorder.  Should the supervising command die without stopping them (SIGKILL,
-a closed terminal), the kernel sends each child SIGTERM (Linux ``PR_SET_PDEATHSIG``): the
+nodes, then the recorder.  Should the supervising command die without stopping them
+(SIGKILL, say), the kernel sends each child SIGTERM (Linux ``PR_SET_PDEATHSIG``): the
 driver then vents both PAMs and the recorder closes its bag, as on any SIGTERM.
 """
-import ctypes
-import ctypes.util
 import signal
 import subprocess
 import time
 from collections.abc import Sequence
 
+from dualpam_drivers.ros.parent_death import sigterm_on_parent_death
+
 __all__ = ['spawn', 'stop_processes']
-
-_PR_SET_PDEATHSIG = 1
-_LIBC = ctypes.CDLL(ctypes.util.find_library('c'), use_errno=True)
-
-
-def _on_parent_death_sigterm() -> None:
-    """In the child, between fork and exec: SIGTERM when the parent (this thread) dies."""
-    _LIBC.prctl(_PR_SET_PDEATHSIG, int(signal.SIGTERM), 0, 0, 0)
 
 
 def spawn(argv: Sequence[str], **popen_kwargs) -> subprocess.Popen:
@@ -33,7 +25,7 @@ def spawn(argv: Sequence[str], **popen_kwargs) -> subprocess.Popen:
     signals the child when that thread ends.
     """
     return subprocess.Popen(list(argv), process_group=0,
-                            preexec_fn=_on_parent_death_sigterm, **popen_kwargs)
+                            preexec_fn=sigterm_on_parent_death, **popen_kwargs)
 
 
 def stop_processes(procs: Sequence[subprocess.Popen], grace_s: float,
