@@ -92,9 +92,10 @@ def test_graph_doc(tmp_path):
     assert re.search(r'^\| plant \| \d+ \| \d+ \| \S+ \| \S+ \| \S+ \| \S+ \| \S+ \| '
                      r'(met|missed) \|$', floor, re.M)
     assert "**The graph's skeleton** (0.5 s at 500 Hz" in body
+    factor = r'(\S+x|n/a \(fewer than two plant statuses: use a longer --lockstep-duration\))'
     assert re.search(r'\*\*Lockstep real-time factor\*\* \(1 s simulated, goal >= 10x\): '
-                     r"single process \S+x \(rclpy's floor allows \S+x\), separate processes "
-                     r"\S+x \(rclpy's floor allows \S+x\)\.", body)
+                     rf"single process {factor} \(rclpy's floor allows \S+x\), separate "
+                     rf"processes {factor} \(rclpy's floor allows \S+x\)\.", body)
     assert 'Rate sweep' not in body
 
 
