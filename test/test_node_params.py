@@ -255,14 +255,14 @@ def _tables():
     ]
 
 
-#: Bounds a table advertises that no consistent set of its values reaches (defects of tables
-#: this test does not own; strict: the xfail turns into a failure once fixed).
+#: Bounds no consistent set of values reaches: the inner ends of a lower/upper pair that share
+#: one range (a descriptor's range cannot say lower < upper; the node refuses such a pair with
+#: the reason). Strict: an xfail that passes fails the run.
 _KNOWN_UNREACHABLE = {
     ('daq_driver', 'valve_min_v', 'maximum'), ('daq_driver', 'valve_max_v', 'minimum'),
     ('daq_driver', 'pressure_sensor_min_v', 'maximum'),
     ('daq_driver', 'pressure_sensor_max_v', 'minimum'),
     ('daq_driver', 'angle_min_deg', 'maximum'), ('daq_driver', 'angle_max_deg', 'minimum'),
-    ('daq_driver', 'watchdog_timeout_ms', 'minimum'),
 }
 
 

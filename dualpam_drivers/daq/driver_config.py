@@ -36,8 +36,8 @@ SPECS = (
               'this many samples old, samples', 1, 100000, read_only=True),
     ParamSpec('watchdog_timeout_ms', 20.0,
               'Vent both PAMs when no new sample arrived for this long (steady clock, checked '
-              'on a timer; real time only, in lockstep the plant is the clock), ms',
-              0.1, 10000.0, read_only=True),
+              'on a timer; real time only, in lockstep the plant is the clock), ms; at least '
+              'two sample periods', 0.2, 10000.0, read_only=True),
     ParamSpec('valve_min_v', 0.0, 'Lowest valve command written, V (AO board: 0 V)',
               0.0, 10.0, read_only=True),
     ParamSpec('valve_max_v', 10.0, 'Highest valve command written, V (AO board: 10 V)',
