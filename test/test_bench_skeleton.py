@@ -45,7 +45,13 @@ def _wiring(endpoints):
     return {name: (len(subs), len(pubs)) for name, (subs, pubs) in endpoints.items()}
 
 
-def test_skeleton_has_the_real_graphs_wiring():
+#: A ROS domain of this test's own (the suite's is 1-99: test/conftest.py), so that nodes other
+#: tests left behind in this process or in others cannot add to the endpoint counts.
+OWN_DOMAIN = '100'
+
+
+def test_skeleton_has_the_real_graphs_wiring(monkeypatch):
+    monkeypatch.setenv('ROS_DOMAIN_ID', OWN_DOMAIN)
     names = [graph_name(exe, ns) for exe, ns in GRAPH]
     probe = DiagnosticsProbe()
     contexts = [rclpy.Context(), rclpy.Context()]
