@@ -1,9 +1,9 @@
-"""Run a node executable so that SIGINT and SIGTERM end it cleanly at any moment.
+"""Run a node executable so that SIGINT, SIGTERM and SIGHUP end it cleanly at any moment.
 
-`run_module` catches both signals (`stop_signals.stop_request`) before it imports the node
+`run_module` catches the stop signals (`stop_signals.stop_request`) before it imports the node
 module (rclpy and numpy take a few hundred ms to import: a signal then used to end the process
-with a traceback or a -2/-15 exit code), runs the module's ``main(argv)``, and ignores both
-signals once that has returned, so a late second signal cannot kill the finalising interpreter.
+with a traceback or a -2/-15 exit code), runs the module's ``main(argv)``, and ignores them
+once that has returned, so a late second signal cannot kill the finalising interpreter.
 Started by ``ros2 run``, the process also gets SIGTERM when ``ros2 run`` dies
 (`parent_death.follow_ros2_run`).
 

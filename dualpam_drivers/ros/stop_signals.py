@@ -7,10 +7,10 @@ kills it outright.  Under ``ros2 launch`` a node usually gets two SIGINTs close 
 terminal's Ctrl-C reaches the whole process group, then launch sends its own), so the second
 one regularly lands in that last window.
 
-So a node process catches both signals as early as it can (`stop_request`, before rclpy and
-the node modules are imported: `dualpam_drivers.ros.executable`), lets its loop end on the
-request and its nodes close (the DAQ driver vents both PAMs there), and ignores both signals
-once it is done (`ignore_stop_signals`), before the interpreter finalises.
+So a node process catches the stop signals as early as it can (`stop_request`, before rclpy
+and the node modules are imported: `dualpam_drivers.ros.executable`), lets its loop end on the
+request and its nodes close (the DAQ driver vents both PAMs there), and ignores them once it
+is done (`ignore_stop_signals`), before the interpreter finalises.
 
 SIGHUP (the terminal that started the node was closed) is a stop request too: by default it
 would kill the process without cleanup, and the driver would leave the valves where they were.
