@@ -86,6 +86,10 @@ def probe(context):
     p.close()
 
 
+def _hangup_default():
+    signal.signal(signal.SIGHUP, signal.SIG_DFL)
+
+
 class Command:
     """A command line run in the background; stdout and stderr go to files."""
 
@@ -94,7 +98,9 @@ class Command:
         self.path = path
         self.out, self.err = path / 'stdout', path / 'stderr'
         with open(self.out, 'w') as out, open(self.err, 'w') as err:
-            self.proc = subprocess.Popen(argv, stdout=out, stderr=err, cwd=path)
+            # with SIGHUP at its default, as from a terminal, even if this run ignores it (nohup)
+            self.proc = subprocess.Popen(argv, stdout=out, stderr=err, cwd=path,
+                                         preexec_fn=_hangup_default)
 
     def stderr(self):
         return self.err.read_text()

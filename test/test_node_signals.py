@@ -104,9 +104,10 @@ def _argv(exe, bag, out_dir):
 def _start(exe, bag, out_dir, hangup_ignored=False):
     out_dir.mkdir(parents=True)
     err = open(out_dir / 'stderr', 'w+')
-    ignore = (lambda: signal.signal(signal.SIGHUP, signal.SIG_IGN)) if hangup_ignored else None
+    # SIGHUP as a terminal leaves it (at its default) even if this run ignores it (nohup)
+    hangup = signal.SIG_IGN if hangup_ignored else signal.SIG_DFL
     proc = subprocess.Popen(_argv(exe, bag, out_dir), stdout=subprocess.DEVNULL, stderr=err,
-                            cwd=out_dir, preexec_fn=ignore)
+                            cwd=out_dir, preexec_fn=lambda: signal.signal(signal.SIGHUP, hangup))
     proc.err = err
     return proc
 
@@ -131,11 +132,13 @@ def test_a_signal_during_start_up_ends_the_node_cleanly(exe, sig, bag, tmp_path)
     # a run proves nothing about the imports, so it is tried again (at most 3 runs).
     for attempt in range(3):
         proc = _start(exe, bag, tmp_path / f'run{attempt}')
-        assert _wait_for(lambda: _mask(proc.pid, 'SigCgt') == set(SIGNALS), proc), \
-            'the process never caught SIGINT, SIGTERM and SIGHUP'
-        early = not _rclpy_loaded(proc.pid)
-        proc.send_signal(sig)
-        code, err = _finish(proc)
+        try:
+            assert _wait_for(lambda: _mask(proc.pid, 'SigCgt') == set(SIGNALS), proc), \
+                'the process never caught SIGINT, SIGTERM and SIGHUP'
+            early = not _rclpy_loaded(proc.pid)
+            proc.send_signal(sig)
+        finally:
+            code, err = _finish(proc)                    # killed if it still runs
         assert code == 0 and 'Traceback' not in err, err
         if exe == 'daq_driver':
             assert 'both PAMs vented' in err
@@ -146,15 +149,17 @@ def test_a_signal_during_start_up_ends_the_node_cleanly(exe, sig, bag, tmp_path)
 
 def test_a_driver_started_under_nohup_keeps_running_through_a_hangup(bag, tmp_path):
     proc = _start('daq_driver', bag, tmp_path / 'run', hangup_ignored=True)
-    caught = {signal.SIGINT, signal.SIGTERM}
-    assert _wait_for(lambda: _mask(proc.pid, 'SigCgt') == caught, proc), \
-        'the process never caught SIGINT and SIGTERM'
-    assert _mask(proc.pid, 'SigIgn') == {signal.SIGHUP}
-    proc.send_signal(signal.SIGHUP)
-    time.sleep(0.5)
-    assert proc.poll() is None, 'a hangup ended a driver started under nohup'
-    proc.send_signal(signal.SIGINT)
-    code, err = _finish(proc)
+    try:
+        caught = {signal.SIGINT, signal.SIGTERM}
+        assert _wait_for(lambda: _mask(proc.pid, 'SigCgt') == caught, proc), \
+            'the process never caught SIGINT and SIGTERM'
+        assert _mask(proc.pid, 'SigIgn') == {signal.SIGHUP}
+        proc.send_signal(signal.SIGHUP)
+        time.sleep(0.5)
+        assert proc.poll() is None, 'a hangup ended a driver started under nohup'
+        proc.send_signal(signal.SIGINT)
+    finally:
+        code, err = _finish(proc)                        # killed if it still runs
     assert code == 0 and 'Traceback' not in err and 'both PAMs vented' in err, err
 
 
