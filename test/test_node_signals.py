@@ -107,18 +107,24 @@ def _start(exe, bag, out_dir, hangup_ignored=False):
     # SIGHUP as a terminal leaves it (at its default) even if this run ignores it (nohup)
     hangup = signal.SIG_IGN if hangup_ignored else signal.SIG_DFL
     proc = subprocess.Popen(_argv(exe, bag, out_dir), stdout=subprocess.DEVNULL, stderr=err,
-                            cwd=out_dir, preexec_fn=lambda: signal.signal(signal.SIGHUP, hangup))
+                            cwd=out_dir, preexec_fn=lambda: signal.signal(signal.SIGHUP, hangup),
+                            env={**os.environ, 'PYTHONFAULTHANDLER': '1'})
     proc.err = err
     return proc
 
 
 def _finish(proc, timeout_s=20.0):
-    """Exit code and stderr of `proc` (killed if it hangs)."""
+    """Exit code and stderr of `proc`; if it hangs, its threads' stacks (SIGABRT: it runs with
+    PYTHONFAULTHANDLER), then it is killed."""
     try:
         proc.wait(timeout=timeout_s)
     except subprocess.TimeoutExpired:
-        proc.kill()
-        proc.wait()
+        proc.send_signal(signal.SIGABRT)
+        try:
+            proc.wait(timeout=5.0)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.wait()
     proc.err.seek(0)
     text = proc.err.read()
     proc.err.close()
@@ -195,7 +201,7 @@ def test_a_driver_started_by_ros2_run_stops_and_vents_when_ros2_run_is_terminate
         assert _wait_for(lambda: _rclpy_loaded(node), proc), 'the driver never started'
         proc.send_signal(signal.SIGTERM)                 # ros2 run dies; it passes nothing on
         proc.wait(timeout=10)
-        end = time.monotonic() + 20.0
+        end = time.monotonic() + (20.0 if follows else 3.0)    # a stop takes 1-3 s here
         while not _gone(node) and time.monotonic() < end:
             time.sleep(0.01)
         assert _gone(node) == follows
