@@ -217,6 +217,7 @@ def test_a_driver_started_by_ros2_run_stops_and_vents_when_ros2_run_is_terminate
 def test_only_ros2_run_is_taken_for_ros2_run():
     assert is_ros2_run(['/usr/bin/python3', '/opt/ros/jazzy/bin/ros2', 'run', 'dualpam', 'x'])
     assert is_ros2_run(['ros2', 'run', 'dualpam', 'daq_driver', '--ros-args'])
+    assert is_ros2_run(('ros2', 'run', 'dualpam', 'daq_driver'))          # any sequence
     assert not is_ros2_run(['/opt/ros/jazzy/bin/ros2', 'launch', 'dualpam', 'rig.launch.py'])
     assert not is_ros2_run(['/bin/bash', 'run'])
     assert not is_ros2_run(['/usr/bin/python3', '/tmp/ros2run', 'run'])

@@ -34,6 +34,7 @@ def sigterm_on_parent_death() -> None:
 def is_ros2_run(argv: Sequence[str]) -> bool:
     """Whether the command line `argv` is ``ros2 run ...`` (``ros2`` itself, or an
     interpreter running a ``ros2`` script)."""
+    argv = list(argv)
     return any(os.path.basename(a) == 'ros2' and argv[i + 1:i + 2] == ['run']
                for i, a in enumerate(argv))
 
