@@ -1,5 +1,5 @@
 # dualpam plant parameters, written by:
-#   dualpam calibrate --targets test/data/paper_pid_baseline.csv test/data/paper_pid_ff.csv --method pid pid_ff --params plate_stiffness_nm_per_rad exhaust_conductance_ratio friction_slip_n_per_pa friction_stiffness_n_per_m --repeats 5 --seed 0 --cma-evals 16 --lsq-steps 3 --rounds 1 --out out/calibrate
+#   dualpam calibrate --targets test/data/paper_pid_baseline.csv test/data/paper_pid_ff.csv --method pid pid_ff --params plate_stiffness_nm_per_rad friction_slip_n_per_pa --repeats 5 --seed 0 --cma-evals 16 --lsq-steps 3 --rounds 1 --out out/calibrate
 # PlantParams fields, SI units (the unit is in each name); doc/plant.md lists their sources.
 plant_params:
   p_atm_pa: 101325.0
@@ -20,7 +20,7 @@ plant_params:
   flow_knee_v: 1.9
   flow_knee_fraction: 0.419
   sonic_conductance_m3_per_s_pa: 3.9e-09
-  exhaust_conductance_ratio: 0.3811119932805549
+  exhaust_conductance_ratio: 0.598
   critical_ratio: 0.3
   laminar_ratio: 0.995
   leakage_l_per_min: 0.5
@@ -35,14 +35,14 @@ plant_params:
   tondu_k: 1.25
   threshold_pressure_pa: 50000.0
   lever_arm_m: 0.007
-  plate_stiffness_nm_per_rad: 1.9539992079446593
-  bending_mode_hz: 5.0
-  bending_damping_ratio: 0.05
-  creep_stiffness_nm_per_rad: 0.492
-  creep_time_s: 0.132
-  friction_stiffness_n_per_m: [512044.18966713926, 146290.13472599033, 51204.41896671392]
-  friction_slip_n_per_pa: [2.1964320267290063e-05, 2.1964320267290063e-05, 2.1964320267290063e-05]
-  friction_pressure_exponent: 1.5
+  plate_stiffness_nm_per_rad: 2.062036257271144
+  bending_mode_hz: 5.1
+  bending_damping_ratio: 0.06
+  creep_stiffness_nm_per_rad: 0.67
+  creep_time_s: 0.6
+  friction_stiffness_n_per_m: [731000.0, 209000.0, 73100.0]
+  friction_slip_n_per_pa: [2.1533279169565813e-05, 2.1533279169565813e-05, 2.1533279169565813e-05]
+  friction_pressure_exponent: 1.43
   friction_ref_pressure_pa: 100000.0
   angle_noise_deg: 0.05
   angle_resolution_deg: 0.015625

@@ -34,9 +34,10 @@ def paper_rows(method):
 ROWS = [(m, row) for m in FILES for row in paper_rows(m)]
 #: Rows the calibrated twin does not bring into the bands (doc/plant.md, "The shipped twin"):
 #: PID+FF errs too much right after the turns at small amplitudes and long periods, and too
-#: little at 2 s. Strict: a row that comes into its band makes the test fail until it is moved.
+#: little (MAE) at 20 deg / 6 s. Strict: a row that comes into its band makes the test fail
+#: until it is moved.
 OUT_OF_BAND = {('pid_ff', 10.0, 8.0), ('pid_ff', 15.0, 8.0), ('pid_ff', 20.0, 10.0),
-               ('pid_ff', 20.0, 2.0)}
+               ('pid_ff', 20.0, 6.0)}
 
 
 def _param(method, row):

@@ -40,7 +40,7 @@ def test_rmse_is_lowest_at_k_2_or_below(rows, period):
     assert runs[6.0].rmse_deg > 1.3 * runs[best].rmse_deg
 
 
-@pytest.mark.parametrize('period', [2.0, pytest.param(8.0, marks=NOT_YET)])
+@pytest.mark.parametrize('period', [2.0, 8.0])
 def test_k_6_rings_after_the_reference_stops(rows, period):
     runs = by_factor(rows[1], period)
     assert runs[6.0].rings

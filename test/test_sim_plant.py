@@ -30,7 +30,11 @@ def test_vented_plate_rests_straight_and_returns_there():
     assert_allclose(plant.state.p_gauge_kpa(P.p_atm_pa), 0.0, atol=0.01)
     hold(plant, [10.0, 0.0], 0.5)                      # inflate A: bends toward A
     assert np.all(plant.state.angle_deg > 20.0)
-    hold(plant, [0.0, 0.0], 3.0)                       # vent both: friction lets go, plate straight
+    # Vent both: the friction lets go at once; the viscoelastic branch's spring, in series with
+    # its dashpot and loaded by the plate, relaxes with tau (k + k_creep) / k. Eight of those.
+    relax_s = P.creep_time_s * (P.plate_stiffness_nm_per_rad + P.creep_stiffness_nm_per_rad) \
+        / P.plate_stiffness_nm_per_rad
+    hold(plant, [0.0, 0.0], 1.0 + 8.0 * relax_s)
     assert_allclose(plant.state.angle_deg, 0.0, atol=0.05)
 
 

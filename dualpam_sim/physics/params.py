@@ -69,8 +69,8 @@ class PlantParams:
     #: nominal flow 100 l/min from 6 to 5 bar gauge, i.e. 0.39 dm^3/(s bar)).
     sonic_conductance_m3_per_s_pa: float = 3.9e-9
     #: Sonic conductance of the exhaust path relative to the supply path, - (the exhaust
-    #: ports breathe through M5 silencers; calibrated).
-    exhaust_conductance_ratio: float = 0.3811119932805549
+    #: ports breathe through M5 silencers; set with the bending mode, see doc/plant.md).
+    exhaust_conductance_ratio: float = 0.598
     #: ISO 6358 critical pressure ratio, - (typical spool valve: 0.3).
     critical_ratio: float = 0.3
     #: Pressure ratio above which the flow law is continued linearly to zero (laminar end of
@@ -115,35 +115,35 @@ class PlantParams:
     #: Bending stiffness of plate, sheath and the muscles' rubber, N m/rad (the steel plate
     #: alone, 0.3 x 20 x 150 mm, has EI/L = 0.06; the sheath and the bladders carry the rest;
     #: calibrated).
-    plate_stiffness_nm_per_rad: float = 1.9539992079446593
+    plate_stiffness_nm_per_rad: float = 2.062036257271144
     #: Natural frequency of the bending mode with both muscles vented, Hz (beam theory: the
-    #: plate with the muscles' mass, 5-15 Hz; set by hand at the low end, where the loop's gain
-    #: limit falls where the paper found it). Sets the inertia J = (k + k_creep) / (2 pi f)^2.
-    bending_mode_hz: float = 5.0
-    #: Damping ratio of the bending mode, - (lightly damped: 0.05-0.2; set by hand with the
+    #: plate with the muscles' mass, 5-15 Hz; set near the low end, where the loop's gain
+    #: limit falls where the paper found it, by a search on the gain limit and the trends:
+    #: doc/plant.md). Sets the inertia J = (k + k_creep) / (2 pi f)^2.
+    bending_mode_hz: float = 5.1
+    #: Damping ratio of the bending mode, - (lightly damped: 0.05-0.2; set with the
     #: frequency). Sets the viscous damping c = 2 zeta sqrt((k + k_creep) J).
-    bending_damping_ratio: float = 0.05
+    bending_damping_ratio: float = 0.06
     #: Stiffness of the viscoelastic (creeping) part of the bladders and the sheath, N m/rad: a
     #: spring in series with a dashpot, in parallel with the plate (standard linear solid of
-    #: rubber; set by hand with the mode). It holds against fast bending and relaxes under a
+    #: rubber; set with the mode). It holds against fast bending and relaxes under a
     #: steady one.
-    creep_stiffness_nm_per_rad: float = 0.492
-    #: Relaxation time of the viscoelastic part, s (rubber and fabric creep: 0.05-1 s; set by
-    #: hand with the mode).
-    creep_time_s: float = 0.132
+    creep_stiffness_nm_per_rad: float = 0.67
+    #: Relaxation time of the viscoelastic part, s (rubber and fabric creep: 0.05-1 s; set
+    #: with the mode).
+    creep_time_s: float = 0.6
 
     # --- braid friction: Maxwell-slip elements per muscle ---------------------------------------
     #: Stiffness of each pre-sliding element, N/m of muscle contraction (pre-sliding
-    #: displacements of 0.05-1 mm; calibrated).
-    friction_stiffness_n_per_m: tuple[float, ...] = (512044.18966713926, 146290.13472599033,
-                                                  51204.41896671392)
+    #: displacements of 0.05-1 mm; set with the mode).
+    friction_stiffness_n_per_m: tuple[float, ...] = (7.31e5, 2.09e5, 7.31e4)
     #: Slip force of each element per Pa of gauge pressure at ``friction_ref_pressure_pa`` and
     #: rest geometry, N/Pa (braid friction grows with the pressure pressing the fibres on the
     #: bladder; Tondu and Lopez 2000; calibrated).
-    friction_slip_n_per_pa: tuple[float, ...] = (2.1964320267290063e-05,) * 3
+    friction_slip_n_per_pa: tuple[float, ...] = (2.1533279169565813e-05,) * 3
     #: Exponent of the pressure dependence of the slip force, - (1 = Coulomb with the pressure
     #: as normal load; above 1 the bladder is pressed ever deeper into the braid's openings).
-    friction_pressure_exponent: float = 1.5
+    friction_pressure_exponent: float = 1.43
     #: Gauge pressure at which ``friction_slip_n_per_pa`` holds, Pa.
     friction_ref_pressure_pa: float = 100e3
 
