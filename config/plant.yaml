@@ -33,15 +33,15 @@ plant_params:
   muscle_radius_m: 0.005
   braid_angle_deg: 23.0
   tondu_k: 1.25
-  threshold_pressure_pa: 50000.0
+  threshold_pressure_pa: 48000.0
   lever_arm_m: 0.007
-  plate_stiffness_nm_per_rad: 2.062036257271144
+  plate_stiffness_nm_per_rad: 2.0860313300805373
   bending_mode_hz: 5.1
   bending_damping_ratio: 0.06
   creep_stiffness_nm_per_rad: 0.67
   creep_time_s: 0.6
   friction_stiffness_n_per_m: [731000.0, 209000.0, 73100.0]
-  friction_slip_n_per_pa: [2.1533279169565813e-05, 2.1533279169565813e-05, 2.1533279169565813e-05]
+  friction_slip_n_per_pa: [2.1478685177356536e-05, 2.1478685177356536e-05, 2.1478685177356536e-05]
   friction_pressure_exponent: 1.43
   friction_ref_pressure_pa: 100000.0
   angle_noise_deg: 0.05

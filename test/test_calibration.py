@@ -33,11 +33,10 @@ def paper_rows(method):
 
 ROWS = [(m, row) for m in FILES for row in paper_rows(m)]
 #: Rows the calibrated twin does not bring into the bands (doc/plant.md, "The shipped twin"):
-#: PID+FF errs too much right after the turns at small amplitudes and long periods, and too
+#: PID+FF errs too much right after the turns at 15 deg / 8 s and 20 deg / 10 s, and too
 #: little (MAE) at 20 deg / 6 s. Strict: a row that comes into its band makes the test fail
 #: until it is moved.
-OUT_OF_BAND = {('pid_ff', 10.0, 8.0), ('pid_ff', 15.0, 8.0), ('pid_ff', 20.0, 10.0),
-               ('pid_ff', 20.0, 6.0)}
+OUT_OF_BAND = {('pid_ff', 15.0, 8.0), ('pid_ff', 20.0, 10.0), ('pid_ff', 20.0, 6.0)}
 
 
 def _param(method, row):

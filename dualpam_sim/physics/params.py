@@ -106,8 +106,8 @@ class PlantParams:
     #: Tondu-Lopez correction of contraction, - (k in (1 - k eps)^2, 1.1-1.4).
     tondu_k: float = 1.25
     #: Pressure the bladder's elasticity takes before the braid pulls, Pa gauge (thick-walled
-    #: bladders: 30-60 kPa).
-    threshold_pressure_pa: float = 50e3
+    #: bladders: 30-60 kPa; set by hand in stage 3 of doc/plant.md's shipped twin).
+    threshold_pressure_pa: float = 48e3
 
     # --- bending mechanics ---------------------------------------------------------------------
     #: Distance from the plate's neutral plane to a muscle axis, m (plate plus muscle radius).
@@ -115,7 +115,7 @@ class PlantParams:
     #: Bending stiffness of plate, sheath and the muscles' rubber, N m/rad (the steel plate
     #: alone, 0.3 x 20 x 150 mm, has EI/L = 0.06; the sheath and the bladders carry the rest;
     #: calibrated).
-    plate_stiffness_nm_per_rad: float = 2.062036257271144
+    plate_stiffness_nm_per_rad: float = 2.0860313300805373
     #: Natural frequency of the bending mode with both muscles vented, Hz (beam theory: the
     #: plate with the muscles' mass, 5-15 Hz; set near the low end, where the loop's gain
     #: limit falls where the paper found it, by a search on the gain limit and the trends:
@@ -140,7 +140,7 @@ class PlantParams:
     #: Slip force of each element per Pa of gauge pressure at ``friction_ref_pressure_pa`` and
     #: rest geometry, N/Pa (braid friction grows with the pressure pressing the fibres on the
     #: bladder; Tondu and Lopez 2000; calibrated).
-    friction_slip_n_per_pa: tuple[float, ...] = (2.1533279169565813e-05,) * 3
+    friction_slip_n_per_pa: tuple[float, ...] = (2.1478685177356536e-05,) * 3
     #: Exponent of the pressure dependence of the slip force, - (1 = Coulomb with the pressure
     #: as normal load; above 1 the bladder is pressed ever deeper into the braid's openings).
     friction_pressure_exponent: float = 1.43
