@@ -116,7 +116,10 @@ def run_nodes(factories: Sequence[Callable[[Context], Node]], args: Sequence[str
     The loop also ends when a node's ``done`` attribute turns true (the plant after its
     `duration_s`), or on SIGINT/SIGTERM (`stop_signals.stop_request`, also a signal that came
     before this call).  Every node's ``close()`` (if it has one) runs before the node is
-    destroyed, with the context still valid.  Invalid start-up parameters (or a
+    destroyed, with the context still valid; the executor is shut down in between, so that it
+    lets go of the nodes' entities while they exist (an `EventsExecutor` collected after the
+    nodes and the context are gone finalises their QoS events itself, and that can hang).
+    Invalid start-up parameters (or a
     `CommandError`) print one line ``<prog>: error: <reason>`` and return 2.
     """
     stop = stop_request()
@@ -125,6 +128,7 @@ def run_nodes(factories: Sequence[Callable[[Context], Node]], args: Sequence[str
     rclpy.init(args=sys.argv if args is None else list(args), context=context,
                signal_handler_options=SignalHandlerOptions.NO)
     nodes = []
+    ex = None
     try:
         try:
             for factory in factories:
@@ -147,6 +151,8 @@ def run_nodes(factories: Sequence[Callable[[Context], Node]], args: Sequence[str
             close = getattr(node, 'close', None)
             if close is not None and context.ok():
                 close()
+        if ex is not None:
+            ex.shutdown()
         for node in reversed(nodes):
             node.destroy_node()
         rclpy.try_shutdown(context=context)

@@ -160,7 +160,8 @@ def run_in_process(options: GraphOptions, extra_nodes: Sequence[Callable] = (),
 
 def _close(nodes: list, ex: Optional[Executor], every: list) -> None:
     """Close the graph's nodes (the driver vents both PAMs), deliver what that published to the
-    nodes still here (the plant, the recorder, probes), then destroy every node."""
+    nodes still here (the plant, the recorder, probes), shut the executor down (it lets go of
+    the nodes' entities while they exist), then destroy every node."""
     for node in reversed(nodes):
         close = getattr(node, 'close', None)
         if close is not None:
@@ -168,5 +169,6 @@ def _close(nodes: list, ex: Optional[Executor], every: list) -> None:
     if ex is not None:
         for _ in range(CLOSE_SPINS):
             ex.spin_once(timeout_sec=0.005)
+        ex.shutdown()
     for node in every:
         node.destroy_node()
