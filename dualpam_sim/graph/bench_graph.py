@@ -201,7 +201,9 @@ class DiagnosticsProbe:
         return out
 
     def close(self) -> None:
-        """Destroy the node and shut its context down."""
+        """Shut the executor down (it lets go of the node's entities), destroy the node and shut
+        its context down."""
+        self.executor.shutdown()
         self.node.destroy_node()
         rclpy.try_shutdown(context=self.context)
 
