@@ -1,5 +1,6 @@
 """Shared test set-up: ROS traffic stays on this machine, in a DDS domain of this run's own."""
 import os
+import signal
 
 import pytest
 
@@ -8,6 +9,17 @@ import pytest
 # above about 101, Fast DDS's ports (7400 + 250 * id + ...) reach Linux's ephemeral range.
 os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
 os.environ.setdefault('ROS_DOMAIN_ID', str(1 + os.getpid() % 99))
+
+
+@pytest.fixture
+def node_process_signals():
+    """A node entry point run in-process takes the stop signals for the process (its
+    `stop_signals.stop_request`); give them back after the test."""
+    from dualpam_drivers.ros.stop_signals import STOP_SIGNALS
+    saved = {sig: signal.getsignal(sig) for sig in STOP_SIGNALS}
+    yield
+    for sig, handler in saved.items():
+        signal.signal(sig, handler)
 
 
 @pytest.fixture

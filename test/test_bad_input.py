@@ -32,7 +32,6 @@ from dualpam_drivers.bags.reader import MAGIC, open_bag
 from dualpam_drivers.bags.writer import BagWriter
 from dualpam_drivers.parameters import checked_build, defaults
 from dualpam_drivers.ros import bag_messages
-from dualpam_drivers.ros.stop_signals import STOP_SIGNALS
 from dualpam_sim.experiments import demo
 from dualpam_sim.tools import cli
 
@@ -459,27 +458,18 @@ def test_reindex_refuses_what_it_cannot_recover_untouched(tmp_path):
 
 # ------------------------------------------------------------------ player, reference node
 
-@contextlib.contextmanager
-def node_process_signals():
-    """A node entry point takes the stop signals for the process; give them back afterwards."""
-    saved = {sig: signal.getsignal(sig) for sig in STOP_SIGNALS}
-    try:
-        yield
-    finally:
-        for sig, handler in saved.items():
-            signal.signal(sig, handler)
-
-
 def play(capfd, path):
-    """``player --ros-args -p bag:=PATH -p delay_s:=0.0`` in-process: (code, stderr)."""
+    """``player --ros-args -p bag:=PATH -p delay_s:=0.0`` in-process: (code, stderr); the
+    test takes the `node_process_signals` fixture."""
     from dualpam_drivers.nodes.player import main
     capfd.readouterr()
-    with node_process_signals(), pytest.raises(SystemExit) as exit_:
+    with pytest.raises(SystemExit) as exit_:
         main(['player', '--ros-args', '-p', f'bag:={path}', '-p', 'delay_s:=0.0'])
     return exit_.value.code, capfd.readouterr().err
 
 
-def test_player_refuses_a_foreign_type_and_a_garbage_file(tmp_path, capfd):
+def test_player_refuses_a_foreign_type_and_a_garbage_file(tmp_path, capfd,
+                                                          node_process_signals):
     foreign = str(tmp_path / 'foreign')
     with BagWriter(foreign) as writer:
         ch = writer.add_topic('/x', 'nopkg/msg/Nothing', definition='float64 data\n',
@@ -494,12 +484,13 @@ def test_player_refuses_a_foreign_type_and_a_garbage_file(tmp_path, capfd):
         assert why in assert_one_error_line(rc, err, 'player', [path])
 
 
-def test_reference_node_refuses_a_table_of_1e6_deg_at_start(tmp_path, capfd):
+def test_reference_node_refuses_a_table_of_1e6_deg_at_start(tmp_path, capfd,
+                                                            node_process_signals):
     from dualpam_control.nodes.reference import main
     table = tmp_path / 'far.csv'
     table.write_text('time_s,angle_deg\n0,10\n10,1e6\n')
     capfd.readouterr()
-    with node_process_signals(), pytest.raises(SystemExit) as exit_:
+    with pytest.raises(SystemExit) as exit_:
         main(['reference', '--ros-args', '-p', 'kind:=table', '-p', f'table_csv:={table}'])
     err = capfd.readouterr().err
     assert "outside the rig's angle range" in assert_one_error_line(

@@ -31,7 +31,8 @@ class _Probe(Node):
 
 
 @pytest.mark.parametrize('executor', EXECUTORS)
-def test_the_executor_lets_go_of_the_nodes_before_they_are_destroyed(executor):
+def test_the_executor_lets_go_of_the_nodes_before_they_are_destroyed(executor,
+                                                                    node_process_signals):
     seen = []
     code = run_nodes([lambda ctx: _Probe(ctx, seen)], ['teardown'], executor=executor,
                      duration_s=0.2)

@@ -119,8 +119,8 @@ def run_nodes(factories: Sequence[Callable[[Context], Node]], args: Sequence[str
     destroyed, with the context still valid; the executor is shut down in between, so that it
     lets go of the nodes' entities while they exist (an `EventsExecutor` collected after the
     nodes and the context are gone finalises their QoS events itself, and that can hang).
-    Invalid start-up parameters (or a
-    `CommandError`) print one line ``<prog>: error: <reason>`` and return 2.
+    Invalid start-up parameters (or a `CommandError`) print one line ``<prog>: error:
+    <reason>`` and return 2.
     """
     stop = stop_request()
     context = rclpy.Context()
