@@ -23,6 +23,13 @@ def node_process_signals():
 
 
 @pytest.fixture
+def quiet_domain_id():
+    """Another domain id in 1-99 than the run's, for tests whose nodes need no other process:
+    no node process that other tests started (or left dying) is in their graph."""
+    return 1 + (int(os.environ['ROS_DOMAIN_ID']) + 48) % 99
+
+
+@pytest.fixture
 def context():
     """An rclpy context of the test's own, initialised, shut down afterwards."""
     import rclpy

@@ -4,9 +4,10 @@
   is SIGKILLed 20 times in a row, under a CPU load this test starts and stops itself (a
   busy-looping process).  Every time, both PAMs are vented within the bound of doc/graph.md
   ("Safety: the driver"), counted from the kill (in samples the plant publishes after it;
-  for the plant, in ms), and stay vented until the peer is back; the driver never stalls
-  (every vent comes within `STALL_MS`) and never dies.  The plant's first death shows on
-  ``/diagnostics`` as ERROR with its reason, which ends once the plant is back.  One graph
+  for the plant, in ms): each peer's median within the bound itself, every kill within it
+  plus an allowance for the load.  They stay vented until the peer is back; the driver never
+  stalls (every vent comes within `STALL_MS`) and never dies.  The plant's first death shows
+  on ``/diagnostics`` as ERROR with its reason, which ends once the plant is back.  One graph
   stays up throughout: each killed node is replaced by a hot standby (`peer_zygote.py`)
   whose endpoints have already met the graph's, so a restart takes a few ms instead of
   seconds of discovery, and the 120 kills about a minute and a half;
@@ -43,17 +44,22 @@ from dualpam_sim.graph.bringup import GraphOptions, ProcessGraph
 #: that one (watchdog_samples 10); a dead position loop or reference leaves the pressure
 #: loop 5 more samples on an older P_d (reference_timeout_samples 5): the 16th.
 DESIGN_SAMPLES = {'pressure_loop': 11, 'position_loop': 16, 'reference': 16}
-#: Samples allowed on top, for samples dropped under the load: the driver and the pressure
-#: loops count the samples they take in, and their subscriptions keep the newest 5 (sensor
-#: data QoS), so a node held up for longer drops some, and each one dropped lengthens its
-#: count by a sample of the plant's.
-DROPPED_SAMPLES = 5
+#: Samples allowed on top in a single kill, for samples dropped under the load: the driver
+#: and the pressure loops count the samples they take in, and their subscriptions keep the
+#: newest 5 (sensor data QoS), so a node held up for longer drops some, and each one dropped
+#: lengthens its count by a sample of the plant's.  10: a node held up for the 30 ms of
+#: scheduling that the plant's bound allows takes in 15 samples and keeps 5.  (A CI run
+#: measured 17 samples once for a pressure loop: 6 dropped.)  The median of a peer's kills
+#: must meet the design bound itself.
+DROPPED_SAMPLES = 10
 #: A dead plant publishes no sample: its bound from the kill is in wall time, ms.  20 ms
 #: without a sample, then at most one clock check (every 5 ms) and one more if that one came
-#: late, plus 30 ms for scheduling on the loaded 2-core machine, which here also delays the
-#: probe that receives the vent in this process (a quiet-machine run of 120 kills measured
-#: 52.5 ms once against 20 ms of allowance).
-PLANT_BOUND_MS = 20.0 + 2 * 5.0 + 30.0
+#: late.  The median of its kills must meet it.
+PLANT_DESIGN_MS = 20.0 + 2 * 5.0
+#: A single kill of the plant: 30 ms more for scheduling on the loaded 2-core machine, which
+#: here also delays the probe that receives the vent in this process (a quiet-machine run of
+#: 120 kills measured 52.5 ms once against 20 ms of allowance).
+PLANT_BOUND_MS = PLANT_DESIGN_MS + 30.0
 #: Every vent arrives within this of the kill: the stalls of shared memory took 0.3-2.3 s.
 STALL_MS = 150.0
 #: The peers killed, and how often each.
@@ -292,9 +298,14 @@ def test_every_peer_killed_20_times_under_load_is_vented_within_the_bound(probe)
     for name, d in delays.items():
         assert len(d) == KILLS, report
         if name == 'plant':
+            assert statistics.median(d) <= PLANT_DESIGN_MS, \
+                f'plant: median beyond the design bound, {PLANT_DESIGN_MS:g} ms; {report}'
             assert max(d) <= PLANT_BOUND_MS, f'plant: bound {PLANT_BOUND_MS:g} ms; {report}'
         else:
-            bound = DESIGN_SAMPLES[kind(name)] + DROPPED_SAMPLES
+            design = DESIGN_SAMPLES[kind(name)]
+            assert statistics.median(samples[name]) <= design, \
+                f'{name}: median beyond the design bound, {design} samples; {report}'
+            bound = design + DROPPED_SAMPLES
             assert max(samples[name]) <= bound, f'{name}: bound {bound} samples; {report}'
             assert max(d) <= STALL_MS, f'{name}: bound {STALL_MS:g} ms; {report}'
 

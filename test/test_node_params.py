@@ -1,6 +1,7 @@
 """Parameters of the nodes: start-up values and the real SetParameters service (`ros2 param set`).
 
-Each test runs a node and a client node in an isolated rclpy context on one executor.
+Each test runs a node and a client node in an isolated rclpy context on one executor, in a
+DDS domain of their own (the ``quiet_domain_id`` fixture).
 """
 import math
 
@@ -18,9 +19,9 @@ from dualpam_drivers.ros.runtime import make_executor
 
 
 @pytest.fixture
-def ros():
+def ros(quiet_domain_id):
     context = rclpy.Context()
-    rclpy.init(context=context)
+    rclpy.init(context=context, domain_id=quiet_domain_id)
     executor = make_executor('events', context)
     made = []
 
@@ -33,7 +34,7 @@ def ros():
         def client(self, target):
             node = self.add(rclpy.create_node(f'client_{len(made)}', context=context))
             client = AsyncParameterClient(node, target.get_fully_qualified_name())
-            assert self.wait(lambda: client.services_are_ready())
+            assert self.wait(lambda: client.services_are_ready()), _unready(node, target)
             return client
 
         def wait(self, predicate, timeout_s=10.0):
@@ -50,9 +51,22 @@ def ros():
             return future.result()
 
     yield Ros(), context
+    executor.shutdown()                     # first: it holds its nodes' handles until then
     for node in made:
         node.destroy_node()
     rclpy.try_shutdown(context=context)
+
+
+def _unready(node, target):
+    """What `node` sees of `target`'s parameter services: the nodes of that name in the graph
+    and, per service, how many servers and clients it has."""
+    fqn = target.get_fully_qualified_name()
+    named = [n for n in node.get_node_names_and_namespaces() if n[0] == target.get_name()]
+    counts = {srv: (node.count_services(f'{fqn}/{srv}'), node.count_clients(f'{fqn}/{srv}'))
+              for srv in ('get_parameters', 'set_parameters', 'set_parameters_atomically',
+                          'describe_parameters', 'get_parameter_types', 'list_parameters')}
+    return f'parameter services of {fqn} not ready; nodes named so: {named}; ' \
+        f'(servers, clients): {counts}'
 
 
 def _set(ros, client, **values):
