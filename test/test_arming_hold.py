@@ -104,6 +104,7 @@ def loops():
 
     assert spin_until(matched), 'the loops never subscribed'
     yield sample, state, pos
+    executor.shutdown()
     for node in (pos, prs, io):
         node.destroy_node()
     rclpy.try_shutdown(context=context)

@@ -87,4 +87,5 @@ def test_a_node_process_maps_no_shared_memory_and_still_talks(context, reference
         ex.spin_once(timeout_sec=0.05)
     assert '/reference' in heard                      # over UDP, from rmw's LOCALHOST range
     assert not _fastdds_segments(reference_process.pid)
+    ex.shutdown()
     node.destroy_node()

@@ -104,6 +104,7 @@ def probe():
         return pred()
 
     yield seen, spin_until
+    ex.shutdown()
     node.destroy_node()
     rclpy.try_shutdown(context=context)
 

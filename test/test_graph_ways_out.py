@@ -76,6 +76,7 @@ class Probe:
                    for i in self.node.get_subscriptions_info_by_topic(topic))
 
     def close(self):
+        self._ex.shutdown()
         self.node.destroy_node()
 
 

@@ -24,9 +24,9 @@ def test_node_runs_with_ros_args_and_stops_cleanly_on_sigint():
                    '-p', 'side:=b', '-p', 'kp0_kpa_per_deg:=1')     # an integer for a float
     context = rclpy.Context()
     rclpy.init(context=context)
+    ex = make_executor('events', context)
     try:
         probe = rclpy.create_node('probe', context=context)
-        ex = make_executor('events', context)
         ex.add_node(probe)
         end = time.monotonic() + 30
         while time.monotonic() < end and ('position_loop', '/pam_b') not in \
@@ -34,6 +34,7 @@ def test_node_runs_with_ros_args_and_stops_cleanly_on_sigint():
             ex.spin_once(timeout_sec=0.05)
         assert ('position_loop', '/pam_b') in probe.get_node_names_and_namespaces()
     finally:
+        ex.shutdown()
         rclpy.try_shutdown(context=context)
         proc.send_signal(signal.SIGINT)
         code = proc.wait(timeout=10)

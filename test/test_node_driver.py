@@ -95,6 +95,7 @@ def make_rig(lockstep, timeout_ms=20.0):
     assert wait(lambda: driver.count_subscribers(wire.JOINT_STATES) >= 1
                 and all(p.get_subscription_count() >= 1 for p in cmd.values()))
     yield driver, backend, seen, command, spin, wait, context
+    ex.shutdown()
     for n in (driver, probe):
         n.destroy_node()
     rclpy.try_shutdown(context=context)
@@ -247,8 +248,8 @@ def test_close_vents_both_pams(rig):
 def test_pressure_loop_does_not_answer_a_nan_sample():
     context = rclpy.Context()
     rclpy.init(context=context)
+    ex = make_executor('events', context)
     try:
-        ex = make_executor('events', context)
         loop = PressureLoopNode(context=context, namespace='/pam_a')
         probe = rclpy.create_node('probe', context=context)
         got = []
@@ -271,4 +272,5 @@ def test_pressure_loop_does_not_answer_a_nan_sample():
         assert math.isfinite(got[0][1]) and got[0][1] < 5.0   # 20 kPa above 0 kPa: exhaust
         assert loop.monitor.total_faults['nonfinite_sample'] == 1
     finally:
+        ex.shutdown()
         rclpy.try_shutdown(context=context)

@@ -19,8 +19,8 @@ T_NS = 2_000_000
 def test_reference_holds_until_start_then_follows_the_sinusoid():
     context = rclpy.Context()
     rclpy.init(context=context)
+    ex = make_executor('events', context)
     try:
-        ex = make_executor('events', context)
         ref = ReferenceNode(context=context, parameter_overrides=[
             Parameter('autostart', value=False), Parameter('period_s', value=1.0),
             Parameter('lockstep', value=True)])
@@ -64,6 +64,7 @@ def test_reference_holds_until_start_then_follows_the_sinusoid():
         for key in ('rate_hz', 'compute_mean_us', 'compute_max_us', 'input_age_mean_ms'):
             assert key in reports()[-1]
     finally:
+        ex.shutdown()
         rclpy.try_shutdown(context=context)
 
 

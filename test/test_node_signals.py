@@ -269,6 +269,7 @@ def test_a_signal_while_running_and_a_second_one_end_every_node_cleanly(sig, bag
         for proc in procs.values():
             if proc.poll() is None:
                 proc.kill()
+        ex.shutdown()
         probe.destroy_node()
     for exe, (code, err) in results.items():
         assert code == 0 and 'Traceback' not in err, f'{exe}: exit code {code}\n{err}'

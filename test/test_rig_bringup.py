@@ -89,6 +89,7 @@ def arm(context, timeout_s=60.0):
             assert time.monotonic() < end, reply and reply.message
             time.sleep(0.2)
     finally:
+        ex.shutdown()
         node.destroy_node()
 
 

@@ -70,6 +70,7 @@ def run_rig(board):
     # the core loop's plant of run 0 (seed [0, 0]): the same plant and sensor noise
     nodes, emulator = [], RigEmulator(board, cfg, Plant(n=1, seed=[0, 0]),
                                       answer_timeout_s=10.0)
+    ex = make_executor('events', context)
     try:
         recorder = GraphRecorder(context=context)
         nodes = [f(context) for f in rig_node_factories(options)]
@@ -79,7 +80,6 @@ def run_rig(board):
             client.create_subscription(
                 FluidPressure, wire.side_topic(side, wire.PRESSURE_REFERENCE),
                 lambda _m, i=i: answers.__setitem__(i, answers[i] + 1), 1000)
-        ex = make_executor('events', context)
         for node in [recorder, client] + nodes:
             ex.add_node(node)
 
@@ -111,6 +111,7 @@ def run_rig(board):
         t_start_ns = reference.t_start_ns
     finally:
         emulator.stop()
+        ex.shutdown()
         for node in reversed(nodes):     # the driver, last, vents and releases the boards
             if hasattr(node, 'close'):
                 node.close()

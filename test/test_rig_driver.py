@@ -121,6 +121,7 @@ class Rig:
 
     def close(self):
         self.driver.close()
+        self.ex.shutdown()
         for node in (self.driver, self.probe):
             node.destroy_node()
         rclpy.try_shutdown(context=self.context)
