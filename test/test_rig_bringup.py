@@ -120,10 +120,13 @@ def test_dualpam_rig_runs_armed_and_stops_vent_first(board, context, tmp_path):
         others = [p for c, p in children.items()
                   if 'position_loop' in c or 'nodes.reference' in c]
         assert len(others) == 3, list(children)
+        assert emulator.pressure_kpa[0] < 5.0, 'PAM A not vented before arming'
         assert arm(context).success
-        # powered: the loops fill PAM A towards the reference (about 30 deg)
+        # powered: the loops fill PAM A towards the reference (about 30 deg), which only the
+        # valve's supply side does; the volts on the board are the loops', not the vent's 0 V
+        # (by the time it is seen, PAM A's pressure loop may be exhausting it again)
         wait(lambda: emulator.pressure_kpa[0] > 20.0, 30, 'pressure in PAM A')
-        assert max(board.ao(AO)[:2]) > 5.0
+        assert board.ao(AO)[:2] != (0.0, 0.0)
         proc.send_signal(signal.SIGINT)
         gone = {}
         end = time.monotonic() + 60
