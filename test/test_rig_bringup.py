@@ -16,6 +16,7 @@ safe_v), then sends SIGINT and checks, from the fake board's own record and the 
 Also: the critical process's real-time request, without the rights to it, is one warning line.
 Waits are bounds with wide margins, never timings.
 """
+import math
 import os
 import resource
 import signal
@@ -52,6 +53,19 @@ def rig_file(board, path):
                                                  watchdog_timeout_ms=1000.0)
     path.write_text(yaml.safe_dump(doc))
     return path
+
+
+class WatchedEmulator(RigEmulator):
+    """The emulator, keeping the highest command to PAM A that the twin was stepped with, V
+    (every sample's, where the test itself only looks now and then)."""
+
+    def __init__(self, *args, **kwargs):
+        super().__init__(*args, **kwargs)
+        self.highest_a_v = -math.inf
+
+    def step(self) -> None:
+        super().step()
+        self.highest_a_v = max(self.highest_a_v, self.valve_volts[0])
 
 
 def ended(proc):
@@ -96,7 +110,7 @@ def arm(context, timeout_s=60.0):
 def test_dualpam_rig_runs_armed_and_stops_vent_first(board, context, tmp_path):
     cfg_path = rig_file(board, tmp_path / 'rig.yaml')
     cfg = load_rig_file(cfg_path)
-    emulator = RigEmulator(board, cfg)
+    emulator = WatchedEmulator(board, cfg)
     emulator.start()
     bag = tmp_path / 'bag'
     log = tmp_path / 'rig.log'
@@ -120,12 +134,15 @@ def test_dualpam_rig_runs_armed_and_stops_vent_first(board, context, tmp_path):
         others = [p for c, p in children.items()
                   if 'position_loop' in c or 'nodes.reference' in c]
         assert len(others) == 3, list(children)
-        assert emulator.pressure_kpa[0] < 5.0, 'PAM A not vented before arming'
+        assert emulator.pressure_kpa[0] < 5.0 and emulator.highest_a_v < 5.0, \
+            'PAM A not vented before arming'
         assert arm(context).success
-        # powered: the loops fill PAM A towards the reference (about 30 deg), which only the
-        # valve's supply side does; the volts on the board are the loops', not the vent's 0 V
-        # (by the time it is seen, PAM A's pressure loop may be exhausting it again)
+        # powered: the loops fill PAM A towards the reference (about 30 deg), through a
+        # command above the valve's 5 V centre; by the time the test sees 20 kPa, PAM A's
+        # pressure loop may be exhausting it again, but the board holds the loops' volts, not
+        # the vent's 0 V
         wait(lambda: emulator.pressure_kpa[0] > 20.0, 30, 'pressure in PAM A')
+        assert emulator.highest_a_v > 5.0
         assert board.ao(AO)[:2] != (0.0, 0.0)
         proc.send_signal(signal.SIGINT)
         gone = {}
