@@ -88,8 +88,10 @@ def test_graph_doc(tmp_path):
                          'total'}
     assert float(rows['plant']) > 0          # CPU share over the measured second
     # a row per node in the table's layout; the wiring counts and the figures of a 1 s run
-    # on a loaded machine (discovery may be incomplete, figures nan) are not checked here
-    assert re.search(r'^\| plant \| \d+ \| \d+ \| \S+ \| \S+ \| \S+ \| \S+ \| \S+ \| '
+    # on a loaded machine (discovery may be incomplete, counts and figures nan) are not
+    # checked here (test_bench_skeleton.py compares the wiring node by node)
+    count = r'(\d+(\.\d+)?|nan)'
+    assert re.search(rf'^\| plant \| {count} \| {count} \| \S+ \| \S+ \| \S+ \| \S+ \| \S+ \| '
                      r'(met|missed) \|$', floor, re.M)
     assert "**The graph's skeleton** (0.5 s at 500 Hz" in body
     factor = r'(\S+x|n/a \(fewer than two plant statuses: use a longer --lockstep-duration\))'
