@@ -54,3 +54,20 @@ def board(library, tmp_path, monkeypatch):
     monkeypatch.setenv('FAKE_CAIO_SHM', str(b.shm_path))
     yield b
     b.close()
+
+
+@pytest.fixture
+def short_gain_limit(monkeypatch):
+    """``dualpam calibrate --gain-limit`` with its sweep at 3 periods per run (7 in the
+    command), to keep the command's tests short; yields the patched term class."""
+    from dataclasses import dataclass
+
+    from dualpam_sim.calibration import command
+    from dualpam_sim.calibration.gain_limit import GainLimitTerm
+
+    @dataclass(frozen=True)
+    class ShortTerm(GainLimitTerm):
+        cycles: int = 3
+
+    monkeypatch.setattr(command, 'GainLimitTerm', ShortTerm)
+    yield ShortTerm

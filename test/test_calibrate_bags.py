@@ -8,6 +8,7 @@ The bags are written here by an independent writer (rosbags' CDR serializer into
 Tolerances: plate stiffness within 3 %, exhaust conductance ratio within 5 %, threshold pressure
 within 5 %.
 """
+import csv
 from dataclasses import replace
 
 import numpy as np
@@ -19,6 +20,7 @@ from dualpam_drivers import units
 from dualpam_drivers.bags.writer import BagWriter
 from dualpam_sim.calibration import parameters
 from dualpam_sim.calibration.bag_runs import read_recorded_run
+from dualpam_sim.calibration.gain_limit import GainLimitTerm
 from dualpam_sim.calibration.problems import BagProblem
 from dualpam_sim.experiments.closed_loop import Job, simulate_jobs
 from dualpam_sim.physics.params import PlantParams
@@ -119,3 +121,23 @@ def test_calibrate_from_bags_recovers_the_parameters(bags, tmp_path, capsys):
     text = (out / 'before_after.md').read_text()
     assert str(bags[0][0]) in text and 'angle RMS' in text
     assert 'least squares' in capsys.readouterr().out
+
+
+def test_a_bag_fit_appends_the_gain_limit(bags, tmp_path, short_gain_limit):
+    """``--gain-limit`` on bags: the start alone is evaluated (no fit steps); the residuals are
+    the replay's, then the gain limit's four, labelled, and the replay's are those of a plain
+    BagProblem. (The sweep plays 3 periods per run here, 7 in the command.)"""
+    out = tmp_path / 'fit'
+    argv = ['calibrate', '--bags', str(bags[0][0]), '--params', NAMES[0], '--cma-evals', '0',
+            '--lsq-steps', '0', '--workers', '1', '--stride', '10', '--gain-limit',
+            '--out', str(out)]
+    assert cli.main(argv) == 0
+    with open(out / 'residuals.csv', newline='') as f:
+        res = list(csv.DictReader(f))
+    run = read_recorded_run(bags[0][0], DEFAULT.sample_period_s, DEFAULT.p_atm_pa)
+    rows = parameters.parse_names(NAMES[:1])
+    replay = BagProblem((run,), rows, DEFAULT, stride=10).residuals(
+        parameters.values_of(DEFAULT, rows))
+    assert [r['residual'] for r in res[-4:]] == GainLimitTerm.labels()
+    assert [float(r['before']) for r in res[:-4]] == pytest.approx(replay, rel=1e-5, abs=1e-6)
+    assert '| gain limit 20deg/8s ringing |' in (out / 'before_after.md').read_text()

@@ -2,11 +2,9 @@
 
 The shape the paper reports for the real loop: the RMSE is lowest at some k <= 2, and at k = 6
 the loop rings (keeps oscillating after the reference stops). The calibrated twin shows it at
-8 s, where the RMSE is lowest at k = 2, and rings at 2 s from k = 4 on; but at 2 s its RMSE is
-lowest at k = 3, and at 8 s k = 6 only oscillates while the reference moves (its error above
-3 Hz grows eightfold) and settles when it stops. Those two are strict expected failures
-(doc/plant.md, "The gain limit"). The 8 s reference plays 4 periods here (2 scored) to keep the
-test short; the command plays the protocol's 7.
+8 s, where the RMSE is lowest at k = 2, and k = 6 rings at both periods; but at 2 s its RMSE
+is lowest at k = 3, a strict expected failure (doc/plant.md, "The gain limit"). The references
+play 4 periods here (2 scored) to keep the test short; the command plays the protocol's 7.
 """
 import argparse
 import csv

@@ -6,6 +6,8 @@ of `dualpam_sim.calibration.parameters.DEFAULT_NAMES`; bounds from its table or 
 so that the protocol's runs (paper Sec. IV, the paper's gains) reproduce the tables' MAE, RMSE,
 e_max and e_min row by row. ``dualpam calibrate --bags BAG [BAG ...] --out DIR`` fits them so
 that the recorded valve volts, played into the twin, give the recorded angle and pressures.
+``--gain-limit`` adds the residuals of the outer gain's limit to either fit
+(`dualpam_sim.calibration.gain_limit`), so that the fitted twin keeps it.
 
 The fit (`dualpam_sim.calibration.fit`): CMA-ES on the non-smooth parameters, then bounded
 least squares on the smooth ones, seeded; evaluations run in parallel on local worker
@@ -29,6 +31,7 @@ from dualpam_sim.calibration import outputs, parameters
 from dualpam_sim.calibration.bag_runs import read_recorded_run
 from dualpam_sim.calibration.evaluators import add_evaluator_options, make_evaluator
 from dualpam_sim.calibration.fit import fit
+from dualpam_sim.calibration.gain_limit import GainLimitTerm
 from dualpam_sim.calibration.problems import BagProblem, TableProblem
 from dualpam_sim.calibration.targets import read_target_files
 from dualpam_sim.physics.params_file import add_plant_params_option, plant_params_from_args
@@ -57,15 +60,17 @@ def build_problem(args: argparse.Namespace):
     rows = parameters.check_start(base, parameters.parse_names(names), parse_bounds(args.bounds))
     if args.repeats < 1:
         raise CommandError('--repeats must be >= 1')
+    term = GainLimitTerm(args.seed) if args.gain_limit else None
     if args.targets:
         targets = read_target_files(args.targets, args.method)
-        return TableProblem(tuple(targets), rows, base, args.repeats, args.seed)
+        return TableProblem(tuple(targets), rows, base, args.repeats, args.seed,
+                            gain_limit=term)
     if args.method:
         raise CommandError('--method applies to --targets tables, not to bags')
     if args.stride < 1 or args.skip_s < 0:
         raise CommandError('--stride must be >= 1 and --skip-s >= 0')
     runs = tuple(read_recorded_run(b, base.sample_period_s, base.p_atm_pa) for b in args.bags)
-    return BagProblem(runs, rows, base, args.stride, args.skip_s)
+    return BagProblem(runs, rows, base, args.stride, args.skip_s, term)
 
 
 def command_line(args: argparse.Namespace) -> str:
@@ -83,6 +88,8 @@ def command_line(args: argparse.Namespace) -> str:
         parts += ['--bounds', *args.bounds]
     if args.plant_params:
         parts += ['--plant-params', str(args.plant_params)]
+    if args.gain_limit:
+        parts += ['--gain-limit']
     parts += ['--repeats', str(args.repeats), '--seed', str(args.seed), '--cma-evals',
               str(args.cma_evals), '--lsq-steps', str(args.lsq_steps), '--rounds',
               str(args.rounds), '--out', str(args.out)]
@@ -109,6 +116,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument('--bounds', nargs='+', metavar='NAME=LOWER:UPPER',
                         help="narrower bounds of fitted parameters, in the parameter's unit")
     add_plant_params_option(parser)
+    parser.add_argument('--gain-limit', action='store_true',
+                        help='also fit the outer gain limit: at 20 deg / 2 s and / 8 s under '
+                             'PID the RMSE lowest at K_P(0) <= 2 x 0.08 kPa/deg and the loop '
+                             'ringing at 6 x (four residuals, one gain sweep per evaluation)')
     parser.add_argument('--repeats', type=int, default=5,
                         help='repeats per target reference (tables; common random numbers)')
     parser.add_argument('--seed', type=int, default=0, help='seed of the runs and of CMA-ES')
@@ -145,14 +156,18 @@ def run(args: argparse.Namespace) -> int:
     outputs.write_params_file(out / 'plant.yaml', fitted, command_line(args))
     outputs.write_parameters_csv(out / 'parameters.csv', result)
     outputs.write_convergence(out / 'convergence.csv', out / 'convergence.png', result)
+    extra = GainLimitTerm.labels() if args.gain_limit else []
     if args.targets:
         labels = problem.labels()
         table = outputs.table_before_after(problem.targets, problem.means(result.start),
                                            problem.means(result.best))
     else:
-        labels = [f'{i}' for i in range(result.best_residuals.size)]
+        labels = [f'{i}' for i in range(result.best_residuals.size - len(extra))] + extra
         table = outputs.bags_before_after(problem.runs, problem.rms(result.start),
                                           problem.rms(result.best))
+    if extra:
+        table += outputs.residuals_before_after(extra, result.start_residuals[-len(extra):],
+                                                result.best_residuals[-len(extra):])
     outputs.write_residuals_csv(out / 'residuals.csv', labels, result)
     (out / 'before_after.md').write_text('# Calibration: before and after\n\n' + table)
     print(table)

@@ -7,6 +7,7 @@ In the output directory:
   plant node (``plant_params_file``) and the main job;
 - ``parameters.csv``: each fitted parameter's unit, bounds, start and fitted value;
 - ``before_after.md``: per target table (or per bag), the target and the twin before and after;
+  with ``--gain-limit``, the gain limit's residuals before and after;
 - ``residuals.csv``: every residual before and after (label, before, after);
 - ``convergence.csv`` and ``convergence.png``: the cost of every evaluation and the best so far.
 """
@@ -21,7 +22,7 @@ from dualpam_sim.calibration.targets import FITTED_METRICS
 from dualpam_sim.physics.params_file import write_plant_params
 
 __all__ = ['write_parameters_csv', 'write_residuals_csv', 'table_before_after',
-           'bags_before_after', 'write_convergence', 'write_params_file']
+           'bags_before_after', 'residuals_before_after', 'write_convergence', 'write_params_file']
 
 _HEAD = {'mae_deg': 'MAE', 'rmse_deg': 'RMSE', 'e_max_deg': 'e_max', 'e_min_deg': 'e_min'}
 
@@ -71,6 +72,14 @@ def bags_before_after(runs, before: Sequence[tuple], after: Sequence[tuple]) -> 
              '|---|---|---|---|---|']
     for run, b, a in zip(runs, before, after):
         lines.append(f'| {run.source} | {b[0]:.3g} | {a[0]:.3g} | {b[1]:.3g} | {a[1]:.3g} |')
+    return '\n'.join(lines) + '\n'
+
+
+def residuals_before_after(labels: Sequence[str], before: Sequence[float],
+                           after: Sequence[float]) -> str:
+    """Markdown: named residuals before and after (0 where the gain limit's shape holds)."""
+    lines = ['', '| residual | before | after |', '|---|---|---|']
+    lines += [f'| {label} | {b:.3g} | {a:.3g} |' for label, b, a in zip(labels, before, after)]
     return '\n'.join(lines) + '\n'
 
 

@@ -11,6 +11,9 @@ deterministic for a seed:
 - `BagProblem`: recorded runs replayed open loop (`dualpam_sim.calibration.bag_runs`).
   Residuals: the simulated minus the recorded angle over ``ANGLE_SCALE_DEG`` and pressures
   over ``PRESSURE_SCALE_KPA``, every `stride`-th sample after `skip_s`.
+
+Either may append the gain limit's residuals (`gain_limit`: a
+`dualpam_sim.calibration.gain_limit.GainLimitTerm`) to its own.
 """
 from dataclasses import dataclass
 from typing import Optional, Sequence
@@ -20,6 +23,7 @@ import numpy as np
 from dualpam_control.evaluation.scoring import score_record
 from dualpam_sim.calibration import parameters
 from dualpam_sim.calibration.bag_runs import RecordedRun, replay
+from dualpam_sim.calibration.gain_limit import GainLimitTerm
 from dualpam_sim.calibration.targets import BANDS, FITTED_METRICS, TargetRow
 from dualpam_sim.experiments.closed_loop import ControllerSettings, Job, simulate_jobs
 from dualpam_sim.experiments.paper import protocol_reference
@@ -33,6 +37,11 @@ ANGLE_SCALE_DEG = 1.0
 PRESSURE_SCALE_KPA = 10.0
 
 
+def _appended(term: Optional[GainLimitTerm], own: np.ndarray, params: PlantParams) -> np.ndarray:
+    """`own` residuals, then those of the gain limit `term` of `params` (if any)."""
+    return own if term is None else np.concatenate([own, term.residuals(params)])
+
+
 @dataclass(frozen=True)
 class TableProblem:
     """Fit `rows` of `base` to target metric tables (see the module docstring)."""
@@ -43,6 +52,7 @@ class TableProblem:
     repeats: int = 5
     seed: int = 0
     settings: Optional[ControllerSettings] = None
+    gain_limit: Optional[GainLimitTerm] = None
 
     def params(self, values: Sequence[float]) -> PlantParams:
         """The plant with the fitted parameters set to `values` (their units)."""
@@ -67,13 +77,17 @@ class TableProblem:
                          for t, mean in zip(self.targets, means) for m in FITTED_METRICS])
 
     def residuals(self, values: Sequence[float]) -> np.ndarray:
-        """Residuals at `values`, one per target row and fitted metric (row-major)."""
-        return self.residuals_of(self.means(values))
+        """Residuals at `values`, one per target row and fitted metric (row-major), then the
+        gain limit's."""
+        return _appended(self.gain_limit, self.residuals_of(self.means(values)),
+                         self.params(values))
 
     def labels(self) -> list[str]:
-        """One label per residual: ``<method> <amplitude>deg/<period>s <metric>``."""
-        return [f'{t.method.value} {t.amplitude_deg:g}deg/{t.period_s:g}s {m}'
-                for t in self.targets for m in FITTED_METRICS]
+        """One label per residual: ``<method> <amplitude>deg/<period>s <metric>``, then the
+        gain limit's."""
+        return ([f'{t.method.value} {t.amplitude_deg:g}deg/{t.period_s:g}s {m}'
+                 for t in self.targets for m in FITTED_METRICS]
+                + ([] if self.gain_limit is None else self.gain_limit.labels()))
 
 
 @dataclass(frozen=True)
@@ -85,6 +99,7 @@ class BagProblem:
     base: PlantParams
     stride: int = 25
     skip_s: float = 0.5
+    gain_limit: Optional[GainLimitTerm] = None
 
     def params(self, values: Sequence[float]) -> PlantParams:
         """The plant with the fitted parameters set to `values` (their units)."""
@@ -106,8 +121,10 @@ class BagProblem:
         return out
 
     def residuals(self, values: Sequence[float]) -> np.ndarray:
-        """Residuals at `values`: every run's angle, then pressure residuals."""
-        return np.concatenate([np.concatenate(part) for part in self._parts(values)])
+        """Residuals at `values`: every run's angle, then pressure residuals; then the gain
+        limit's."""
+        own = np.concatenate([np.concatenate(part) for part in self._parts(values)])
+        return _appended(self.gain_limit, own, self.params(values))
 
     def rms(self, values: Sequence[float]) -> list[tuple[float, float]]:
         """Per run, the RMS angle error (deg) and RMS pressure error (kPa) of the replay."""
