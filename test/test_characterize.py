@@ -98,6 +98,17 @@ def test_hysteresis_is_rate_independent(records):
         assert np.max(np.abs(diff)) < 1.0                       # same loop at half the speed
 
 
+def test_every_protocol_runs_on_one_actuator():
+    """The same protocol twice in one batch: the angles differ by the sensor noise alone
+    (0.05 deg per reading, so about 0.07 deg RMS between two runs), not by the +-2 % stiffness
+    and friction of a per-run draw (0.28 deg RMS at this seed before the runs shared one)."""
+    (a, _) = characterize.protocols(8.0, cycles=3)
+    first, second = characterize.run_protocols((a, a), seed=0)
+    diff = first.record.theta_deg - second.record.theta_deg
+    assert abs(np.mean(diff)) < 0.03
+    assert np.sqrt(np.mean(diff ** 2)) < 0.12
+
+
 def test_records_are_open_loop_runs_of_the_pressure_wave(records):
     """PAM A follows its wave (the inner loop, within 10 % of the first amplitude once started),
     PAM B stays vented, and there is no reference angle."""

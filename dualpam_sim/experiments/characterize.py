@@ -15,7 +15,8 @@ Waveforms (ours; the paper shows them only as a figure), pressures in kPa gauge:
   as zero.
 
 Each cycle lasts ``--period-s`` (60 s: at most 14 kPa/s, quasi-static); every protocol is run
-again at ``--slow-factor`` times the period to check that the loops do not depend on speed.
+again at ``--slow-factor`` times the period to check that the loops do not depend on speed,
+all on one actuator (one draw of the per-run plant variation).
 
 Outputs in ``--out DIR``: ``deadzones.csv`` (one row per protocol, period and loop: pressure
 and angle range, mean gradient, top and bottom dead-zone widths in kPa) and
@@ -27,7 +28,7 @@ and angle range, mean gradient, top and bottom dead-zone widths in kPa) and
 import argparse
 import csv
 import os
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Iterable, Mapping, Optional, Sequence
 
 import numpy as np
@@ -93,11 +94,13 @@ def protocols(period_s: float = 60.0, cycles: int = 7, first_amplitude_kpa: floa
 
 def run_protocols(protocol_list: Sequence[Protocol], params: Optional[PlantParams] = None,
                   seed: int = 0) -> list[ProtocolRun]:
-    """Run the protocols open loop, all at once (one plant per protocol); one `ProtocolRun` each.
+    """Run the protocols open loop, all at once; one `ProtocolRun` each.
 
-    PAM A's pressure loop tracks the wave; PAM B's valve stays at `VENT_V`.  The records hold
-    the measured pressures of (A, B), A's pressure reference (B's is NaN: none), the valve
-    volts, and the angle.
+    Every protocol runs on the same actuator (the first run's draw of the per-run stiffness and
+    friction variation), so that protocols and periods are compared on one plant; each has its
+    own sensor noise.  PAM A's pressure loop tracks the wave; PAM B's valve stays at `VENT_V`.
+    The records hold the measured pressures of (A, B), A's pressure reference (B's is NaN:
+    none), the valve volts, and the angle.
     """
     params = PlantParams() if params is None else params
     T = params.sample_period_s
@@ -111,6 +114,9 @@ def run_protocols(protocol_list: Sequence[Protocol], params: Optional[PlantParam
         t_wave = np.clip(k - settle[i], 0, length[i] - 1) * T
         p_ref[:, i] = prot.wave.value(t_wave)
     plant = Plant(params, n=n, seed=seed)
+    drawn = plant.state
+    plant.state = replace(drawn, stiffness_scale=np.full(n, drawn.stiffness_scale[0]),
+                          friction_scale=np.full(n, drawn.friction_scale[0]))
     loop = PressureLoop(shape=(n,))
     ao = np.full((n, 2), VENT_V)
     p_meas = np.empty((total, n, 2))
