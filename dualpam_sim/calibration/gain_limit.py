@@ -41,17 +41,13 @@ RING_SCALE = math.log(2.0)
 def shape_residuals(rows: Sequence[gain_sweep.SweepRow]) -> np.ndarray:
     """The residuals of a sweep's `rows` (see the module docstring), in `GainLimitTerm.labels`
     order; `rows` must hold factors on both sides of `OPTIMUM_MAX_FACTOR` and `RING_FACTOR`."""
+    means = gain_sweep.mean_by_factor(rows)
     out = []
     for _, period in gain_sweep.REFERENCES:
-        runs = [r for r in rows if r.period_s == period]
-        factors = sorted({r.factor for r in runs})
-
-        def mean(k, field):
-            return float(np.mean([getattr(r, field) for r in runs if r.factor == k]))
-
-        low = min(mean(k, 'rmse_deg') for k in factors if k <= OPTIMUM_MAX_FACTOR)
-        high = min(mean(k, 'rmse_deg') for k in factors if k > OPTIMUM_MAX_FACTOR)
-        hold = max(mean(RING_FACTOR, 'hold_std_deg'), 1e-9)     # an exactly still angle
+        rmse = {k: m[0] for (p, k), m in means.items() if p == period}
+        low = min(v for k, v in rmse.items() if k <= OPTIMUM_MAX_FACTOR)
+        high = min(v for k, v in rmse.items() if k > OPTIMUM_MAX_FACTOR)
+        hold = max(means[(period, RING_FACTOR)][2], 1e-9)     # an exactly still angle
         out.append(max(0.0, math.log(low / high)) / OPTIMUM_SCALE)
         out.append(max(0.0, math.log(gain_sweep.RING_THRESHOLD_DEG / hold)) / RING_SCALE)
     return np.array(out)

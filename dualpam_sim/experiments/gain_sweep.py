@@ -39,7 +39,7 @@ from dualpam_sim.tools.doc_blocks import add_doc_option, check_block, write_doc_
 
 __all__ = ['FACTORS', 'REFERENCES', 'HOLD_S', 'HOLD_WINDOW_S', 'RING_THRESHOLD_DEG',
            'HF_CUTOFF_HZ', 'CSV_COLUMNS', 'DOC_BLOCK', 'SweepRow', 'hold_std_deg', 'sweep_rows',
-           'run_sweep',
+           'mean_by_factor', 'run_sweep',
            'write_csv', 'table_markdown', 'write_figure', 'add_arguments', 'run']
 
 #: Factors k on the paper's K_P(0) (0.08 kPa/deg).
@@ -153,8 +153,9 @@ def write_csv(path: Path, rows: Sequence[SweepRow]) -> None:
                             + [int(r.rings)])
 
 
-def _means(rows: Sequence[SweepRow]) -> dict:
-    """{(period, factor): (mean RMSE, mean hf RMS, mean hold std, rings in any repeat)}."""
+def mean_by_factor(rows: Sequence[SweepRow]) -> dict:
+    """{(period s, factor): (mean RMSE, mean hf RMS, mean hold std (deg), rings in any repeat)}
+    over the repeats of `rows`."""
     groups = {}
     for r in rows:
         groups.setdefault((r.period_s, r.factor), []).append(r)
@@ -166,7 +167,7 @@ def _means(rows: Sequence[SweepRow]) -> dict:
 
 def table_markdown(rows: Sequence[SweepRow]) -> str:
     """Markdown table: one row per factor, RMSE (hf RMS, hold std) per reference, ringing marked."""
-    means = _means(rows)
+    means = mean_by_factor(rows)
     factors = sorted({r.factor for r in rows})
     periods = [p for _, p in REFERENCES]
     n = min(len([r for r in rows if (r.period_s, r.factor) == key]) for key in means)
@@ -194,7 +195,7 @@ def write_figure(path: Path, rows: Sequence[SweepRow]) -> Path:
     import matplotlib
     matplotlib.use('Agg')
     from matplotlib import pyplot as plt
-    means = _means(rows)
+    means = mean_by_factor(rows)
     factors = sorted({r.factor for r in rows})
     fig, ax = plt.subplots(figsize=(6.4, 4.0))
     for _, p in REFERENCES:
