@@ -156,7 +156,7 @@ def run(args: argparse.Namespace) -> int:
     outputs.write_params_file(out / 'plant.yaml', fitted, command_line(args))
     outputs.write_parameters_csv(out / 'parameters.csv', result)
     outputs.write_convergence(out / 'convergence.csv', out / 'convergence.png', result)
-    extra = GainLimitTerm.labels() if args.gain_limit else []
+    extra = problem.gain_limit.labels() if problem.gain_limit else []
     if args.targets:
         labels = problem.labels()
         table = outputs.table_before_after(problem.targets, problem.means(result.start),
