@@ -15,7 +15,14 @@ import time
 import psutil
 
 from dualpam_sim.graph.child_processes import spawn, stop_processes
-from dualpam_sim.graph.run_end import RunEnd, exit_description, fault, finished, stopped_by
+from dualpam_sim.graph.run_end import (
+    RunEnd,
+    exit_description,
+    fault,
+    finished,
+    stopped_by,
+    with_exit_codes,
+)
 
 #: A child that reports the signal that ends it, and otherwise sleeps.
 REPORTER = '''
@@ -98,3 +105,14 @@ def test_exit_codes_in_words():
     assert exit_description(2) == 'exit code 2'
     assert exit_description(-9) == 'killed by SIGKILL'
     assert exit_description(-15) == 'killed by SIGTERM'
+
+
+def test_a_finished_run_whose_nodes_failed_is_a_fault():
+    clean = {'plant': 0, 'daq_driver': 0}
+    assert with_exit_codes(finished(), clean) == finished()
+    assert with_exit_codes(finished(), {'plant': 0, 'daq_driver': 3, 'reference': -9}) == RunEnd(
+        1, 'nodes exited with errors: daq_driver (exit code 3), reference (killed by SIGKILL)')
+    # a run a signal or a fault ended keeps its ending, whatever its nodes' codes
+    assert with_exit_codes(stopped_by(signal.SIGINT), {'plant': -2}) == RunEnd(
+        130, 'stopped by SIGINT')
+    assert with_exit_codes(fault('the plant died'), {'plant': 1}) == fault('the plant died')

@@ -40,7 +40,14 @@ from dualpam_sim.graph.child_processes import spawn, stop_processes
 from dualpam_sim.graph.cpu_pinning import add_pin_option, pin_cpus, pin_prefix
 from dualpam_sim.graph.link_vent import SimLinkVent
 from dualpam_sim.graph.node_table import CRITICAL, GRAPH, NODES, graph_name
-from dualpam_sim.graph.run_end import RunEnd, exit_description, fault, finished, stopped_by
+from dualpam_sim.graph.run_end import (
+    RunEnd,
+    exit_description,
+    fault,
+    finished,
+    stopped_by,
+    with_exit_codes,
+)
 from dualpam_sim.physics.params_file import add_plant_params_option, load_plant_params
 
 if TYPE_CHECKING:
@@ -472,11 +479,7 @@ def _run_separate(options: GraphOptions, ending: Callable[[], Optional[RunEnd]],
     with ProcessGraph(options, respawn=respawn, prog=prog) as graph:
         end = graph.supervise(ending)
         codes = graph.stop()
-    if end.finished:
-        bad = [f'{name} ({exit_description(code)})' for name, code in codes.items() if code]
-        if bad:
-            return fault('nodes exited with errors: ' + ', '.join(bad))
-    return end
+    return with_exit_codes(end, codes)
 
 
 def check_timeout(timeout_s: float) -> None:

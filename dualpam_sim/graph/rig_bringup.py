@@ -47,7 +47,7 @@ from dualpam_sim.graph.bringup import (
     run_ending,
 )
 from dualpam_sim.graph.node_table import GRAPH, graph_name
-from dualpam_sim.graph.run_end import RunEnd, exit_description, fault, finished
+from dualpam_sim.graph.run_end import RunEnd, finished, with_exit_codes
 
 __all__ = ['PROG', 'RIG_GRAPH', 'add_arguments', 'critical_command', 'default_rig_file',
            'rig_node_factories', 'rig_options', 'rig_processes', 'run', 'run_rig']
@@ -166,11 +166,7 @@ def run_rig(options: GraphOptions, rt_priority: int = rig_critical.DEFAULT_RT_PR
         needs = {name: graph.procs[name] for name in extra}
         end = graph.supervise(_ending(stop, needs, duration_s, timeout_s))
         codes = graph.stop()
-    if end.finished:
-        bad = [f'{name} ({exit_description(code)})' for name, code in codes.items() if code]
-        if bad:
-            return fault('nodes exited with errors: ' + ', '.join(bad))
-    return end
+    return with_exit_codes(end, codes)
 
 
 def run(args: argparse.Namespace) -> int:

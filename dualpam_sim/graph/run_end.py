@@ -12,9 +12,11 @@ the driver itself died, the supervising command on the simulated link) vented bo
 - bad input (`dualpam_drivers.errors.CommandError`): exit code 2, before anything ran.
 """
 import signal
+from collections.abc import Mapping
 from dataclasses import dataclass
 
-__all__ = ['EXIT_FAULT', 'RunEnd', 'exit_description', 'fault', 'finished', 'stopped_by']
+__all__ = ['EXIT_FAULT', 'RunEnd', 'exit_description', 'fault', 'finished', 'stopped_by',
+           'with_exit_codes']
 
 #: Exit code of a run that a fault ended (a dead or failing node, a timeout).
 EXIT_FAULT = 1
@@ -56,3 +58,15 @@ def exit_description(returncode: int) -> str:
         except ValueError:
             return f'killed by signal {-returncode}'
     return f'exit code {returncode}'
+
+
+def with_exit_codes(end: RunEnd, codes: Mapping[str, int]) -> RunEnd:
+    """`end`, or a fault naming the nodes that exited with errors if the run had finished.
+
+    `codes` maps each node's name to its `subprocess.Popen.returncode`. A run that a signal or
+    a fault ended keeps its own ending: its nodes' exit codes are expected to say so too.
+    """
+    if not end.finished:
+        return end
+    bad = [f'{name} ({exit_description(code)})' for name, code in codes.items() if code]
+    return fault('nodes exited with errors: ' + ', '.join(bad)) if bad else end
