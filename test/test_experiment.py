@@ -1,6 +1,7 @@
 """The paper experiment and the demonstration: protocol, files, tables, stability (short runs)."""
 import argparse
 import csv
+import math
 
 import numpy as np
 import pytest
@@ -71,6 +72,33 @@ def test_tables_use_the_paper_layout_with_means_and_the_papers_pid_and_pid_ff(tm
     ff = text[text.index('### PID+FF on the simulated plant'):]
     row = next(line for line in ff.splitlines() if line.startswith('| 20 deg, 4 s |'))
     assert row.split('|')[2].strip() == '10.0 / 1.90 = 5.26'    # ours / paper = ratio
+
+
+def test_speed_table_fits_each_sweep_for_the_paper_and_for_us():
+    text = experiment_paper.tables_markdown(_rows())
+    speed = text[text.index("### Errors against the reference's peak speed"):]
+    rows = {tuple(c.strip() for c in line.strip('|').split('|')[:3]):
+            tuple(c.strip() for c in line.strip('|').split('|')[3:])
+            for line in speed.splitlines() if line.startswith('| PID')}
+    assert len(rows) == 8   # PID, PID+FF x RMSE, e_min x two sweeps
+    # Synthetic means: RMSE = 1.2 f A / T = (1.2 f / 2 pi) v and |e_min| = (2.5 f / 2 pi) v,
+    # no floor; f = 3 for PID, 2 for PID+FF.
+    for label, f in (('PID', 3.0), ('PID+FF', 2.0)):
+        for sweep in ('amplitude, 8 s', 'period, 20 deg'):
+            assert rows[(label, 'RMSE', sweep)][1] == f'0.00 + {1.2 * f / (2 * math.pi):.3f} v'
+            assert (rows[(label, 'magnitude of e_min', sweep)][1]
+                    == f'0.00 + {2.5 * f / (2 * math.pi):.3f} v')
+    # the paper's column is the paper's own line: PID+FF RMSE over the amplitudes (by hand in
+    # test_speed_fit.py)
+    assert rows[('PID+FF', 'RMSE', 'amplitude, 8 s')][0] == '-0.09 + 0.099 v'
+
+
+def test_speed_table_leaves_a_sweep_with_a_missing_row_blank():
+    rows = [r for r in _rows() if (r['amplitude_deg'], r['period_s']) != (10.0, 8.0)]
+    text = report.speed_table(report.mean_metrics(rows),
+                              (('amplitude, 8 s', experiment_paper.AMPLITUDE_SWEEP),))
+    line = next(x for x in text.splitlines() if x.startswith('| PID | RMSE |'))
+    assert [c.strip() for c in line.strip('|').split('|')][3:] == ['0.20 + 0.158 v', '-']
 
 
 def test_metrics_csv_has_exactly_the_issue_columns_and_round_trips(tmp_path):

@@ -7,7 +7,8 @@ Only the central 5 periods are scored; errors e = theta_d - theta in deg, Var in
 Writes to --out: metrics.csv (one row per run, columns amplitude_deg, period_s, method,
 repeat, mae_deg, rmse_deg, e_max_deg, e_min_deg, var_deg2); tables.md (frequency and amplitude
 sweeps in the paper's layout "PID+AF (PID, PID+FF)", means over repeats, the paper's PID
-and PID+FF figures beside, and our PID and PID+FF against the paper's);
+and PID+FF figures beside, our PID and PID+FF against the paper's, and each sweep's RMSE
+and e_min's magnitude against the reference's peak speed, the paper's and ours);
 fig_A<amplitude>_T<period>.png (per reference and method: reference against actual with the
 min-max band over repeats, the error, and K_P(k)/K_P(0)). With --doc PAGE the tables also go
 into the generated block ``paper-tables`` of that Markdown page.
@@ -91,7 +92,9 @@ def tables_body(rows: Iterable[Mapping]) -> str:
             report.sweep_table(means, AMPLITUDE_SWEEP,
                                'Amplitude sweep (period 8 s; paper Table IV)'),
             report.calibration_table(means, REFERENCES, 'PID'),
-            report.calibration_table(means, REFERENCES, 'PID+FF')]
+            report.calibration_table(means, REFERENCES, 'PID+FF'),
+            report.speed_table(means, (('amplitude, 8 s', AMPLITUDE_SWEEP),
+                                       ('period, 20 deg', FREQUENCY_SWEEP)))]
     return intro + '\n\n' + '\n'.join(body)
 
 

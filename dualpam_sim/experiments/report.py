@@ -3,7 +3,8 @@
 Metrics rows are dicts with the keys of `METRICS_COLUMNS` (errors e = theta_d - theta in deg,
 variance in deg^2), one per scored run (`metrics_row`). Tables give the mean over repeats, as
 the paper's do, in its layout "PID+AF (PID, PID+FF)", with the paper's PID figures
-(`dualpam_sim.experiments.paper_figures`) beside ours.  Figures are drawn by
+(`dualpam_sim.experiments.paper_figures`) beside ours, and each sweep's errors against the
+reference's peak speed (`speed_table`).  Figures are drawn by
 `dualpam_control.evaluation.band_plots`.
 """
 import csv
@@ -16,10 +17,11 @@ import numpy as np
 from dualpam_control.evaluation.run_record import RunRecord
 from dualpam_control.evaluation.scoring import RunScore
 from dualpam_sim.experiments.paper_figures import METRICS, paper_figures
+from dualpam_sim.experiments.speed_fit import speed_line
 
 __all__ = ['METRICS_COLUMNS', 'METHOD_LABELS', 'PLOT_ORDER', 'metrics_row', 'write_metrics_csv',
            'read_metrics_csv', 'mean_metrics', 'ordering_holds', 'sweep_table',
-           'calibration_table', 'by_method']
+           'calibration_table', 'speed_table', 'by_method']
 
 #: Column order of `metrics.csv`: the reference, the method, the repeat, then the metrics.
 METRICS_COLUMNS = ('amplitude_deg', 'period_s', 'method', 'repeat') + METRICS
@@ -149,6 +151,40 @@ def calibration_table(means: Mapping, references: Sequence[tuple[float, float]],
             else:
                 cells.append(f'{_fmt(ours[m])} / {_fmt(paper[m])} = {ours[m] / paper[m]:.2f}')
         lines.append(f'| {amp:g} deg, {per:g} s | ' + ' | '.join(cells) + ' |')
+    return '\n'.join(lines) + '\n'
+
+
+def _magnitude(x: Optional[float]) -> Optional[float]:
+    return None if x is None else abs(x)
+
+
+def _speed_cell(values: Mapping[tuple[float, float], Optional[float]]) -> str:
+    """The speed line through {(amplitude, period): error} as a cell, '-' if a value is missing."""
+    if any(v is None for v in values.values()):
+        return '-'
+    return str(speed_line((a, t, v) for (a, t), v in values.items()))
+
+
+def speed_table(means: Mapping, sweeps: Sequence[tuple[str, Sequence[tuple[float, float]]]]
+                ) -> str:
+    """Markdown table: per method with the paper's figures (PID, PID+FF), error (RMSE, e_min's
+    magnitude)
+    and sweep ``(name, references)``, the straight line through the sweep's rows against the
+    reference's peak speed (`dualpam_sim.experiments.speed_fit`), the paper's and ours."""
+    lines = ["### Errors against the reference's peak speed", '',
+             'The least-squares line e = a + b v through the five rows of a sweep, v = 2 pi A / T '
+             "the reference's peak speed in deg/s (a in deg, b in s): a floor a > 0 is error "
+             'that does not shrink with the speed.', '',
+             '| method | error | sweep | paper | ours |', '|---|---|---|---|---|']
+    for label in ('PID', 'PID+FF'):
+        for metric, head in (('rmse_deg', 'RMSE'), ('e_min_deg', 'magnitude of e_min')):
+            for name, refs in sweeps:
+                paper = {(a, t): _magnitude((paper_figures(label, a, t) or {}).get(metric))
+                         for a, t in refs}
+                ours = {(a, t): _magnitude(means.get((a, t, label), {}).get(metric))
+                        for a, t in refs}
+                lines.append(f'| {label} | {head} | {name} | {_speed_cell(paper)} | '
+                             f'{_speed_cell(ours)} |')
     return '\n'.join(lines) + '\n'
 
 
