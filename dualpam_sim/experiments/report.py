@@ -167,12 +167,12 @@ def _speed_cell(values: Mapping[tuple[float, float], Optional[float]]) -> str:
 
 def speed_table(means: Mapping, sweeps: Sequence[tuple[str, Sequence[tuple[float, float]]]]
                 ) -> str:
-    """Markdown table: per method with the paper's figures (PID, PID+FF), error (RMSE, e_min's
-    magnitude)
-    and sweep ``(name, references)``, the straight line through the sweep's rows against the
-    reference's peak speed (`dualpam_sim.experiments.speed_fit`), the paper's and ours."""
+    """Markdown table: for each method with the paper's figures (PID, PID+FF), each error (RMSE,
+    e_min's magnitude) and each sweep ``(name, references)``, the straight line through the
+    sweep's rows against the reference's peak speed (`dualpam_sim.experiments.speed_fit`), the
+    paper's and ours."""
     lines = ["### Errors against the reference's peak speed", '',
-             'The least-squares line e = a + b v through the five rows of a sweep, v = 2 pi A / T '
+             'The least-squares line e = a + b v through the rows of a sweep, v = 2 pi A / T '
              "the reference's peak speed in deg/s (a in deg, b in s): a floor a > 0 is error "
              'that does not shrink with the speed.', '',
              '| method | error | sweep | paper | ours |', '|---|---|---|---|---|']
