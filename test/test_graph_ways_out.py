@@ -13,8 +13,9 @@ the wall-clock limit, a killed recorder.  It asserts:
   bag, read back with `rosbags` (an independent reader), after real commands.
 
 ``dualpam sim`` records nothing itself, so those tests run a recorder beside it, stopped only
-after the command has exited (as `dualpam main` stops its own).  Waits are bounds with a wide
-margin (a loaded 2-core machine), never timings.
+after the command has exited (as `dualpam main` stops its own); they end the run only once the
+recorder's /diagnostics report 2 s of messages taken since the valves were powered.  Waits are
+bounds with a wide margin (a loaded 2-core machine), never timings.
 """
 import signal
 import subprocess
@@ -25,21 +26,24 @@ from pathlib import Path
 import psutil
 import pytest
 import rclpy
+from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rosbags.rosbag2 import Reader
 from rosbags.typesys import Stores, get_typestore
 from sensor_msgs.msg import JointState
 
 from dualpam_drivers.ros import wire
-from dualpam_drivers.ros.runtime import make_executor
+from dualpam_drivers.ros.runtime import diagnostic_values, make_executor
 from dualpam_sim.graph.node_table import NODES
 
 BIN = Path(sys.executable).parent
 VENT = [0.0, 0.0]                        # config/dualpam.yaml: vent_v 0.0 on both valves
 #: Real commands the probe must see before a run counts as running (0.2 s at 500 Hz).
 POWERED = 100
-#: Real commands the probe must see after the recorder subscribed (2 s at 500 Hz): the probe
-#: seeing the recorder's subscription says nothing of when the recorder matched the driver.
+#: Messages the recorder must report taken (its /diagnostics ``messages``) after the valves were
+#: powered, before a run counts as recorded: 2 s of analog outputs at 500 Hz, far more than its
+#: /rosout alone brings. The probe seeing the recorder's subscription says nothing of when the
+#: recorder matched the publisher: on a loaded machine that has taken over 2 s.
 RECORDING = 1000
 #: Bound for a graph to start and power its valves, s (a few seconds unloaded).
 START_S = 90.0
@@ -58,6 +62,8 @@ class Probe:
         self.node.create_subscription(
             JointState, wire.ANALOG_OUTPUTS, lambda m: self.ao.append(list(m.position)),
             QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE))
+        self.recorder_taken = []     # the recorder's ``messages`` count, one per report
+        self.node.create_subscription(DiagnosticArray, '/diagnostics', self._diagnostics, 10)
         self._ex = make_executor('events', context)
         self._ex.add_node(self.node)
 
@@ -71,9 +77,16 @@ class Probe:
         """True once `count` real commands came after message `index`."""
         return sum(v != VENT for v in self.ao[index:]) >= count
 
-    def subscribed(self, node_name, topic=wire.ANALOG_OUTPUTS):
-        return any(i.node_name == node_name
-                   for i in self.node.get_subscriptions_info_by_topic(topic))
+    def _diagnostics(self, msg):
+        for status in msg.status:
+            if status.name == '/recorder':
+                self.recorder_taken.append(diagnostic_values(status)['messages'])
+
+    def recorder_took_since(self, report, count):
+        """True once the recorder reported `count` more messages taken than in its report
+        number `report` (0 before its first)."""
+        before = self.recorder_taken[report - 1] if report > 0 else 0
+        return bool(self.recorder_taken) and self.recorder_taken[-1] - before >= count
 
     def close(self):
         self._ex.shutdown()
@@ -174,24 +187,30 @@ def assert_one_clean_line(err, expected):
 
 
 def wait_running(probe, command, rec):
-    """Wait until `command` powers the valves and `rec` (if any) records them; False if not."""
-    if not probe.spin_until(lambda: command.proc.poll() is not None or (
-            probe.powered_since() and (rec is None or probe.subscribed('recorder'))), START_S):
-        return False
-    since = len(probe.ao)
-    return rec is None or probe.spin_until(lambda: command.proc.poll() is not None or
-                                           probe.powered_since(since, RECORDING), START_S)
+    """Wait until `command` powers the valves and `rec` (if any) records them; '' if they do,
+    else what did not happen."""
+    if not probe.spin_until(lambda: command.proc.poll() is not None or probe.powered_since(),
+                            START_S) or command.proc.poll() is not None:
+        return 'the graph never ran with powered valves'
+    report = len(probe.recorder_taken)
+    if rec is not None and not probe.spin_until(
+            lambda: command.proc.poll() is not None or probe.recorder_took_since(report, RECORDING),
+            START_S):
+        return (f'the recorder did not take {RECORDING} messages after the valves were '
+                f'powered (its last reports of messages taken: {probe.recorder_taken[-3:]})')
+    return '' if command.proc.poll() is None else 'the graph ended before it was recorded'
 
 
 def start_sim(tmp_path, probe, *args, with_recorder=True):
     """A recorder (if asked) and ``dualpam sim ARGS``, running with powered valves."""
     rec = recorder(tmp_path / 'recorder') if with_recorder else None
     sim = dualpam('sim', *args, path=tmp_path / 'sim')
-    if not wait_running(probe, sim, rec) or sim.proc.poll() is not None:
+    trouble = wait_running(probe, sim, rec)
+    if trouble:
         sim.end()
         if rec is not None:
             rec.end()
-        pytest.fail(f'the graph never ran with powered valves:\n{sim.stderr()[-3000:]}')
+        pytest.fail(f'{trouble}:\n{sim.stderr()[-3000:]}')
     return sim, rec
 
 
@@ -320,10 +339,11 @@ def test_a_node_that_raises_in_one_process_vents_and_ends_in_one_line(probe, tmp
     rec = recorder(tmp_path / 'recorder')
     flag = tmp_path / 'fail_now'
     sim = Command([sys.executable, '-c', FAILING_SIM, str(flag)], tmp_path / 'sim')
-    if not wait_running(probe, sim, rec):
+    trouble = wait_running(probe, sim, rec)
+    if trouble:
         sim.end()
         rec.end()
-        pytest.fail(f'the graph never ran with powered valves:\n{sim.stderr()[-3000:]}')
+        pytest.fail(f'{trouble}:\n{sim.stderr()[-3000:]}')
     flag.touch()                                  # the plant's next step raises
     code, err, ao, logs = finish(probe, sim, rec)
     assert code == 1, err[-3000:]
