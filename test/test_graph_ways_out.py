@@ -83,8 +83,8 @@ class Probe:
                 self.recorder_taken.append(diagnostic_values(status)['messages'])
 
     def recorder_took_since(self, report, count):
-        """True once the recorder reported `count` more messages taken than in its report
-        number `report` (0 before its first)."""
+        """True once the recorder's latest report gives `count` more messages taken than the
+        last of its first `report` reports (than 0 if `report` is 0)."""
         before = self.recorder_taken[report - 1] if report > 0 else 0
         return bool(self.recorder_taken) and self.recorder_taken[-1] - before >= count
 
