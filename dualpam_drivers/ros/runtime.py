@@ -16,6 +16,10 @@ builds and closes them, so the driver vents whenever it exits.
 
 Transport: both run their process's nodes over UDP only, no shared memory
 (`dualpam_drivers.ros.dds_transport`), so that no publish can wait on a peer that was killed.
+
+Teardown: both detach the DDS participant's discovery listener before the nodes are destroyed
+(`dualpam_drivers.ros.teardown`): Fast DDS 2.14's participant deletion could otherwise spin for
+ever when a peer's endpoint came or went at that moment, as when a whole graph stops at once.
 """
 import collections
 import sys
@@ -34,6 +38,7 @@ from rclpy.signals import SignalHandlerOptions
 from dualpam_drivers.errors import EXIT_USAGE, CommandError
 from dualpam_drivers.ros import dds_transport
 from dualpam_drivers.ros.stop_signals import stop_request
+from dualpam_drivers.ros.teardown import destroy_nodes, detach_discovery_listener
 
 __all__ = ['DIAGNOSTICS_PERIOD_S', 'EXECUTORS', 'SPIN_TIMEOUT_S', 'STOP_CHECK_S',
            'CycleMonitor', 'any_done',
@@ -118,9 +123,9 @@ def run_nodes(factories: Sequence[Callable[[Context], Node]], args: Sequence[str
     before this call).  Every node's ``close()`` (if it has one) runs before the node is
     destroyed, with the context still valid; the executor is shut down in between, so that it
     lets go of the nodes' entities while they exist (an `EventsExecutor` collected after the
-    nodes and the context are gone finalises their QoS events itself, and that can hang).
-    Invalid start-up parameters (or a `CommandError`) print one line ``<prog>: error:
-    <reason>`` and return 2.
+    nodes and the context are gone finalises their QoS events itself, and that can hang); the
+    nodes are destroyed by `teardown.destroy_nodes`.  Invalid start-up parameters (or a
+    `CommandError`) print one line ``<prog>: error: <reason>`` and return 2.
     """
     stop = stop_request()
     context = rclpy.Context()
@@ -153,8 +158,7 @@ def run_nodes(factories: Sequence[Callable[[Context], Node]], args: Sequence[str
                 close()
         if ex is not None:
             ex.shutdown()
-        for node in reversed(nodes):
-            node.destroy_node()
+        destroy_nodes(reversed(nodes))
         rclpy.try_shutdown(context=context)
 
 
@@ -164,8 +168,9 @@ def run_self_looping_node(make_node: Callable[[Context], Node], argv: Sequence[s
 
     ``make_node(context)`` builds the node, whose ``run(should_stop)`` loops until SIGINT or
     SIGTERM (`stop_signals.stop_request`) and whose ``close()`` finishes its work (closes the
-    bag) before shutdown.  Exceptions of the types `errors` (and `CommandError`) print one line
-    ``<prog>: error: <message>`` and return 2.
+    bag) and destroys the node, before shutdown; the participant's discovery listener is
+    detached just before (`teardown.detach_discovery_listener`).  Exceptions of the types
+    `errors` (and `CommandError`) print one line ``<prog>: error: <message>`` and return 2.
     """
     stop = stop_request()
     context = rclpy.Context()
@@ -182,6 +187,7 @@ def run_self_looping_node(make_node: Callable[[Context], Node], argv: Sequence[s
         return EXIT_USAGE
     finally:
         if node is not None:
+            detach_discovery_listener(node)
             node.close()
         rclpy.try_shutdown(context=context)
     return 0

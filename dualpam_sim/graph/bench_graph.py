@@ -50,6 +50,7 @@ from diagnostic_msgs.msg import DiagnosticArray
 from dualpam_drivers import rig
 from dualpam_drivers.errors import CommandError
 from dualpam_drivers.ros.runtime import diagnostic_values, make_executor
+from dualpam_drivers.ros.teardown import destroy_nodes
 from dualpam_sim.graph.bench_floor import measure_floor, measure_round_trip
 from dualpam_sim.graph.bench_processes import discard_output, stop_workers
 from dualpam_sim.graph.bench_skeleton import SkeletonResult, measure_skeleton
@@ -204,7 +205,7 @@ class DiagnosticsProbe:
         """Shut the executor down (it lets go of the node's entities), destroy the node and shut
         its context down."""
         self.executor.shutdown()
-        self.node.destroy_node()
+        destroy_nodes([self.node])
         rclpy.try_shutdown(context=self.context)
 
 

@@ -75,6 +75,8 @@ def publish_graph_topics(duration_s: float, rate_hz: float, depth: int = 10,
     from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
     from rclpy.signals import SignalHandlerOptions
     from sensor_msgs.msg import FluidPressure, JointState
+
+    from dualpam_drivers.ros.teardown import destroy_nodes
     ctx = rclpy.Context()
     rclpy.init(context=ctx, signal_handler_options=SignalHandlerOptions.NO)
     node = rclpy.create_node('bench_publishers', context=ctx)
@@ -112,7 +114,7 @@ def publish_graph_topics(duration_s: float, rate_hz: float, depth: int = 10,
         if delay > 0:
             time.sleep(delay)
     time.sleep(0.5)
-    node.destroy_node()
+    destroy_nodes([node])
     rclpy.try_shutdown(context=ctx)
     return sent
 

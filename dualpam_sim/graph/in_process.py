@@ -24,6 +24,7 @@ from dualpam_control.evaluation.run_record import RunRecord
 from dualpam_drivers import rig, units
 from dualpam_drivers.ros import wire
 from dualpam_drivers.ros.runtime import make_executor
+from dualpam_drivers.ros.teardown import destroy_nodes
 from dualpam_sim.graph.bringup import GraphOptions, node_factories
 
 __all__ = ['CLOSE_SPINS', 'GraphRecorder', 'run_in_process']
@@ -161,7 +162,8 @@ def run_in_process(options: GraphOptions, extra_nodes: Sequence[Callable] = (),
 def _close(nodes: list, ex: Optional[Executor], every: list) -> None:
     """Close the graph's nodes (the driver vents both PAMs), deliver what that published to the
     nodes still here (the plant, the recorder, probes), shut the executor down (it lets go of
-    the nodes' entities while they exist), then destroy every node."""
+    the nodes' entities while they exist), then destroy every node (`teardown.destroy_nodes`:
+    they are all of the context's)."""
     for node in reversed(nodes):
         close = getattr(node, 'close', None)
         if close is not None:
@@ -170,5 +172,4 @@ def _close(nodes: list, ex: Optional[Executor], every: list) -> None:
         for _ in range(CLOSE_SPINS):
             ex.spin_once(timeout_sec=0.005)
         ex.shutdown()
-    for node in every:
-        node.destroy_node()
+    destroy_nodes(every)

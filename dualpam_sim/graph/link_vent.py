@@ -21,6 +21,7 @@ from rclpy.signals import SignalHandlerOptions
 from sensor_msgs.msg import JointState
 
 from dualpam_drivers.ros import wire
+from dualpam_drivers.ros.teardown import destroy_nodes
 
 __all__ = ['LINK_VENT_HOLD_S', 'LINK_VENT_PERIOD_S', 'LINK_VENT_WAIT_S', 'SimLinkVent']
 
@@ -86,5 +87,5 @@ class SimLinkVent:
     def close(self) -> None:
         """Destroy the node and shut its context down (idempotent)."""
         if self._context.ok():
-            self._node.destroy_node()
+            destroy_nodes([self._node])
             rclpy.try_shutdown(context=self._context)
