@@ -28,6 +28,7 @@ from rclpy.signals import SignalHandlerOptions
 from dualpam_drivers.ros import dds_transport
 from dualpam_drivers.ros.runtime import make_executor, spin_until
 from dualpam_drivers.ros.stop_signals import stop_request
+from dualpam_drivers.ros.teardown import destroy_nodes
 from dualpam_sim.graph.bringup import GraphOptions, node_factories
 from dualpam_sim.graph.node_table import GRAPH, graph_name
 
@@ -88,7 +89,7 @@ def run_child(name: str, factory) -> None:
         code = 1
     finally:
         if node is not None:
-            node.destroy_node()
+            destroy_nodes([node])
         rclpy.try_shutdown(context=context)
         os._exit(code)
 

@@ -25,6 +25,7 @@ from dualpam_drivers.daq.arming_hold import ArmingHold
 from dualpam_drivers.daq.rig_safety import ARMED, DISARMED, ESTOP, TRIPPED
 from dualpam_drivers.ros import wire
 from dualpam_drivers.ros.runtime import make_executor
+from dualpam_drivers.ros.teardown import destroy_nodes
 
 KP0, KI, T = 0.08, 2e-5, 2e-3            # the paper's K_P(0), K_I (Table I) and period
 THETA_D, THETA = 40.0, 0.0               # deg: an error the vented plate cannot follow
@@ -37,7 +38,7 @@ def test_the_simulated_graph_never_subscribes_and_the_rig_file_turns_it_on(conte
             pos.get_name(), pos.get_namespace())}
         assert wire.DRIVER_ARMING_STATE not in subscribed and wire.JOINT_STATES in subscribed
     finally:
-        pos.destroy_node()
+        destroy_nodes([pos])
     rig_file = yaml.safe_load((Path(__file__).parents[1] / 'config' / 'rig.yaml').read_text())
     for exe in ('position_loop', 'pressure_loop'):
         assert rig_file[f'/**/{exe}']['ros__parameters']['hold_while_disarmed'] is True
@@ -105,8 +106,7 @@ def loops():
     assert spin_until(matched), 'the loops never subscribed'
     yield sample, state, pos
     executor.shutdown()
-    for node in (pos, prs, io):
-        node.destroy_node()
+    destroy_nodes((pos, prs, io))
     rclpy.try_shutdown(context=context)
 
 

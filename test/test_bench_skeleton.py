@@ -13,6 +13,7 @@ import rclpy
 from sensor_msgs.msg import JointState
 
 from dualpam_drivers.ros import wire
+from dualpam_drivers.ros.teardown import destroy_nodes
 from dualpam_drivers.sampling.latency import LatencyHistogram
 from dualpam_sim.graph import bench_skeleton
 from dualpam_sim.graph.bench_graph import _NOT_SAMPLED, DiagnosticsProbe, process_usage
@@ -79,8 +80,8 @@ def test_skeleton_has_the_real_graphs_wiring(monkeypatch):
             time.sleep(0.2)
         assert seen == (wiring, wiring)
     finally:
-        for node in real + skeleton:
-            node.destroy_node()
+        destroy_nodes(real)
+        destroy_nodes(skeleton)
         for ctx in contexts:
             rclpy.try_shutdown(context=ctx)
         probe.close()
@@ -146,6 +147,5 @@ def test_callbacks_answer_each_sample_once_paired_by_stamp():
             loop._on_input(slot, _stamped(JointState(position=[0.0]), ns))
         assert loop._pub.stamps == [2, 4]
     finally:
-        for node in nodes:
-            node.destroy_node()
+        destroy_nodes(nodes)
         rclpy.try_shutdown(context=ctx)

@@ -4,6 +4,7 @@ import yaml
 
 from dualpam_control.nodes.position_loop import PositionLoopNode
 from dualpam_control.nodes.pressure_loop import PressureLoopNode
+from dualpam_drivers.ros.teardown import destroy_nodes
 from dualpam_sim.graph.bringup import default_params_file
 
 
@@ -19,7 +20,7 @@ def test_each_side_gets_its_side_and_the_shared_block(context, cls, side):
         for key, value in shared.items():
             assert node.get_parameter(key).value == value, key
     finally:
-        node.destroy_node()
+        destroy_nodes([node])
 
 
 def test_the_shared_block_differs_from_the_defaults_it_could_hide(context, tmp_path):
@@ -34,7 +35,7 @@ def test_the_shared_block_differs_from_the_defaults_it_could_hide(context, tmp_p
         assert node.get_parameter('kp0_kpa_per_deg').value == 0.125
         assert node.get_parameter('side').value == 'b'
     finally:
-        node.destroy_node()
+        destroy_nodes([node])
 
 
 def test_the_shared_position_loop_block_sets_every_live_parameter():

@@ -19,6 +19,7 @@ from diagnostic_msgs.msg import DiagnosticArray
 
 from dualpam_drivers.ros import dds_transport
 from dualpam_drivers.ros.runtime import make_executor
+from dualpam_drivers.ros.teardown import destroy_nodes
 
 
 def test_default_and_subnet_ranges_get_udp_builtin_transports():
@@ -88,4 +89,4 @@ def test_a_node_process_maps_no_shared_memory_and_still_talks(context, reference
     assert '/reference' in heard                      # over UDP, from rmw's LOCALHOST range
     assert not _fastdds_segments(reference_process.pid)
     ex.shutdown()
-    node.destroy_node()
+    destroy_nodes([node])

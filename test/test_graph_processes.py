@@ -35,6 +35,7 @@ from sensor_msgs.msg import JointState
 
 from dualpam_drivers.ros import wire
 from dualpam_drivers.ros.runtime import make_executor
+from dualpam_drivers.ros.teardown import destroy_nodes
 from dualpam_sim.graph.bringup import GraphOptions, ProcessGraph
 
 #: The watchdog's bound from the kill of a loop or the reference to the vent (doc/graph.md,
@@ -105,7 +106,7 @@ def probe():
 
     yield seen, spin_until
     ex.shutdown()
-    node.destroy_node()
+    destroy_nodes([node])
     rclpy.try_shutdown(context=context)
 
 

@@ -34,6 +34,7 @@ from sensor_msgs.msg import JointState
 
 from dualpam_drivers.ros import wire
 from dualpam_drivers.ros.runtime import diagnostic_values, make_executor
+from dualpam_drivers.ros.teardown import destroy_nodes
 from dualpam_sim.graph.node_table import NODES
 
 BIN = Path(sys.executable).parent
@@ -90,7 +91,7 @@ class Probe:
 
     def close(self):
         self._ex.shutdown()
-        self.node.destroy_node()
+        destroy_nodes([self.node])
 
 
 @pytest.fixture

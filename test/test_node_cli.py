@@ -7,6 +7,7 @@ import time
 import rclpy
 
 from dualpam_drivers.ros.runtime import make_executor
+from dualpam_drivers.ros.teardown import destroy_nodes
 
 
 def dualpam(*args, **kwargs):
@@ -25,8 +26,8 @@ def test_node_runs_with_ros_args_and_stops_cleanly_on_sigint():
     context = rclpy.Context()
     rclpy.init(context=context)
     ex = make_executor('events', context)
+    probe = rclpy.create_node('probe', context=context)
     try:
-        probe = rclpy.create_node('probe', context=context)
         ex.add_node(probe)
         end = time.monotonic() + 30
         while time.monotonic() < end and ('position_loop', '/pam_b') not in \
@@ -35,6 +36,7 @@ def test_node_runs_with_ros_args_and_stops_cleanly_on_sigint():
         assert ('position_loop', '/pam_b') in probe.get_node_names_and_namespaces()
     finally:
         ex.shutdown()
+        destroy_nodes([probe])
         rclpy.try_shutdown(context=context)
         proc.send_signal(signal.SIGINT)
         code = proc.wait(timeout=10)

@@ -19,6 +19,7 @@ from dualpam_drivers.daq.backend import DaqBackend
 from dualpam_drivers.nodes.daq_driver import DaqDriverNode
 from dualpam_drivers.ros import wire
 from dualpam_drivers.ros.runtime import make_executor
+from dualpam_drivers.ros.teardown import destroy_nodes
 
 T_NS = 2_000_000
 WATCHDOG = 4
@@ -96,8 +97,7 @@ def make_rig(lockstep, timeout_ms=20.0):
                 and all(p.get_subscription_count() >= 1 for p in cmd.values()))
     yield driver, backend, seen, command, spin, wait, context
     ex.shutdown()
-    for n in (driver, probe):
-        n.destroy_node()
+    destroy_nodes((driver, probe))
     rclpy.try_shutdown(context=context)
 
 
@@ -249,9 +249,11 @@ def test_pressure_loop_does_not_answer_a_nan_sample():
     context = rclpy.Context()
     rclpy.init(context=context)
     ex = make_executor('events', context)
+    nodes = []
     try:
         loop = PressureLoopNode(context=context, namespace='/pam_a')
         probe = rclpy.create_node('probe', context=context)
+        nodes = [loop, probe]
         got = []
         probe.create_subscription(JointState, wire.side_topic('a', wire.VALVE_COMMAND),
                                   lambda m: got.append((wire.stamp_ns(m.header), m.position[0])),
@@ -273,4 +275,5 @@ def test_pressure_loop_does_not_answer_a_nan_sample():
         assert loop.monitor.total_faults['nonfinite_sample'] == 1
     finally:
         ex.shutdown()
+        destroy_nodes(nodes)
         rclpy.try_shutdown(context=context)

@@ -16,6 +16,7 @@ from dualpam_control.nodes.position_loop import PositionLoopNode
 from dualpam_control.nodes.pressure_loop import PressureLoopNode
 from dualpam_drivers.nodes.daq_driver import DaqDriverNode
 from dualpam_drivers.ros.runtime import make_executor
+from dualpam_drivers.ros.teardown import destroy_nodes
 
 
 @pytest.fixture
@@ -52,8 +53,7 @@ def ros(quiet_domain_id):
 
     yield Ros(), context
     executor.shutdown()                     # first: it holds its nodes' handles until then
-    for node in made:
-        node.destroy_node()
+    destroy_nodes(made)
     rclpy.try_shutdown(context=context)
 
 

@@ -12,6 +12,7 @@ from std_srvs.srv import Trigger
 from dualpam_control.nodes.reference import ReferenceNode
 from dualpam_drivers.ros import wire
 from dualpam_drivers.ros.runtime import diagnostic_values, make_executor
+from dualpam_drivers.ros.teardown import destroy_nodes
 
 T_NS = 2_000_000
 
@@ -20,11 +21,13 @@ def test_reference_holds_until_start_then_follows_the_sinusoid():
     context = rclpy.Context()
     rclpy.init(context=context)
     ex = make_executor('events', context)
+    nodes = []
     try:
         ref = ReferenceNode(context=context, parameter_overrides=[
             Parameter('autostart', value=False), Parameter('period_s', value=1.0),
             Parameter('lockstep', value=True)])
         probe = rclpy.create_node('probe', context=context)
+        nodes = [ref, probe]
         got, diags = {}, []
         probe.create_subscription(JointState, wire.REFERENCE, lambda m: got.__setitem__(
             wire.stamp_ns(m.header), m.position[0]), wire.sample_sub_qos(True))
@@ -65,6 +68,7 @@ def test_reference_holds_until_start_then_follows_the_sinusoid():
             assert key in reports()[-1]
     finally:
         ex.shutdown()
+        destroy_nodes(nodes)
         rclpy.try_shutdown(context=context)
 
 
@@ -90,6 +94,6 @@ def test_reference_beyond_the_rig_is_refused_live_and_nothing_changes(tmp_path):
                                                             'spans 10 .. 1e+06 deg')
         assert ref.params.values['kind'] == 'sinusoid'
         assert ref.params.config.generator.bounds == (70.0, 110.0)
-        ref.destroy_node()
+        destroy_nodes([ref])
     finally:
         rclpy.try_shutdown(context=context)

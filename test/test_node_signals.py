@@ -34,6 +34,7 @@ from dualpam_drivers.bags.writer import BagWriter
 from dualpam_drivers.ros import wire
 from dualpam_drivers.ros.parent_death import is_ros2_run
 from dualpam_drivers.ros.runtime import make_executor
+from dualpam_drivers.ros.teardown import destroy_nodes
 from dualpam_sim.graph.node_table import NODES
 
 BIN = Path(sys.executable).parent
@@ -270,7 +271,7 @@ def test_a_signal_while_running_and_a_second_one_end_every_node_cleanly(sig, bag
             if proc.poll() is None:
                 proc.kill()
         ex.shutdown()
-        probe.destroy_node()
+        destroy_nodes([probe])
     for exe, (code, err) in results.items():
         assert code == 0 and 'Traceback' not in err, f'{exe}: exit code {code}\n{err}'
     assert resignalled == set(NODES), f'{set(NODES) - resignalled} never ignored the signals'

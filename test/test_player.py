@@ -14,6 +14,7 @@ from std_msgs.msg import Float64
 from dualpam_drivers.bags.reader import BagError
 from dualpam_drivers.bags.writer import BagWriter, qos_profile
 from dualpam_drivers.nodes.player import PlayOptions, play, playback_qos
+from dualpam_drivers.ros.teardown import destroy_nodes
 
 TYPESTORE = get_typestore(Stores.ROS2_JAZZY)
 T0 = 1_700_000_000_000_000_000
@@ -83,7 +84,7 @@ class Capture:
         time.sleep(0.2)
         self._stop.set()
         self._thread.join()
-        self.node.destroy_node()
+        destroy_nodes([self.node])
 
 
 def _values(raws, topic_type):

@@ -21,6 +21,7 @@ from dualpam_drivers.bags import definitions as msg_definitions
 from dualpam_drivers.bags.reader import open_bag
 from dualpam_drivers.nodes.recorder import Recorder, RecordOptions, record
 from dualpam_drivers.ros.bag_messages import decoded
+from dualpam_drivers.ros.teardown import destroy_nodes
 
 TYPESTORE = get_typestore(Stores.ROS2_JAZZY)
 N = 400
@@ -72,7 +73,7 @@ def test_live_record_matches_published(context, tmp_path):
     record(RecordOptions(output=out, regex='^/rec_test/', discovery_period_s=0.05,
                          duration_s=20.0), context=context, should_stop=done.is_set)
     thread.join()
-    node.destroy_node()
+    destroy_nodes([node])
 
     with Reader(out) as reader:
         counts = {c.topic: c.msgcount for c in reader.connections}
@@ -141,7 +142,7 @@ def test_late_topic_is_picked_up(context, tmp_path):
                          discovery_period_s=0.05, duration_s=20.0),
            context=context, should_stop=done.is_set)
     thread.join()
-    node.destroy_node()
+    destroy_nodes([node])
     with open_bag(out) as bag:
         assert {t.name: t.message_count for t in bag.topics.values()} == {
             '/late_test/early': 50, '/late_test/late': 50}
@@ -208,7 +209,7 @@ def test_separate_process_killed_or_terminated(context, tmp_path, sig):
         if proc.poll() is None:
             proc.kill()
             proc.wait()
-        node.destroy_node()
+        destroy_nodes([node])
     with Reader(out) as reader:
         got = [(stamp, TYPESTORE.deserialize_cdr(raw, c.msgtype).position[0])
                for c, stamp, raw in reader.messages()]

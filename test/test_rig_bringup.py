@@ -34,6 +34,7 @@ from std_srvs.srv import Trigger
 from dualpam_drivers.daq.rig_config import load_rig_file
 from dualpam_drivers.ros import wire
 from dualpam_drivers.ros.runtime import make_executor
+from dualpam_drivers.ros.teardown import destroy_nodes
 from dualpam_sim.graph.rig_critical import realtime
 from dualpam_sim.rig_emulator.emulator import RigEmulator
 
@@ -104,7 +105,7 @@ def arm(context, timeout_s=60.0):
             time.sleep(0.2)
     finally:
         ex.shutdown()
-        node.destroy_node()
+        destroy_nodes([node])
 
 
 def test_dualpam_rig_runs_armed_and_stops_vent_first(board, context, tmp_path):

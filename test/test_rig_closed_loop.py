@@ -32,6 +32,7 @@ from dualpam_control.core.references import Sinusoid
 from dualpam_drivers.daq.rig_config import RigConfig, rig_values
 from dualpam_drivers.ros import wire
 from dualpam_drivers.ros.runtime import make_executor
+from dualpam_drivers.ros.teardown import destroy_nodes
 from dualpam_sim.experiments.closed_loop import simulate
 from dualpam_sim.graph.in_process import GraphRecorder
 from dualpam_sim.graph.rig_bringup import rig_node_factories, rig_options
@@ -71,10 +72,10 @@ def run_rig(board):
     nodes, emulator = [], RigEmulator(board, cfg, Plant(n=1, seed=[0, 0]),
                                       answer_timeout_s=10.0)
     ex = make_executor('events', context)
+    recorder = GraphRecorder(context=context)
+    client = rclpy.create_node('client', context=context)
     try:
-        recorder = GraphRecorder(context=context)
         nodes = [f(context) for f in rig_node_factories(options)]
-        client = rclpy.create_node('client', context=context)
         answers = [0, 0]                 # P_d messages of the position loops A, B
         for i, side in enumerate(wire.SIDES):
             client.create_subscription(
@@ -115,6 +116,7 @@ def run_rig(board):
         for node in reversed(nodes):     # the driver, last, vents and releases the boards
             if hasattr(node, 'close'):
                 node.close()
+        destroy_nodes([recorder, client] + nodes)
         rclpy.try_shutdown(context=context)
     return recorder.record(), t_start_ns, diagnostics, emulator
 

@@ -28,6 +28,7 @@ from std_srvs.srv import Trigger
 from dualpam_drivers.nodes.daq_driver import DaqDriverNode
 from dualpam_drivers.ros import wire
 from dualpam_drivers.ros.runtime import make_executor
+from dualpam_drivers.ros.teardown import destroy_nodes
 
 AI, AO = 'AIO000', 'AIO001'
 COMMAND_V = 7.0                          # what the probe commands on both valves, V
@@ -122,8 +123,7 @@ class Rig:
     def close(self):
         self.driver.close()
         self.ex.shutdown()
-        for node in (self.driver, self.probe):
-            node.destroy_node()
+        destroy_nodes((self.driver, self.probe))
         rclpy.try_shutdown(context=self.context)
 
 

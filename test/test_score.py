@@ -22,6 +22,7 @@ from dualpam_control.tools import score as score_cli
 from dualpam_control.tools.score import ScoreOptions
 from dualpam_drivers.bags.writer import BagWriter
 from dualpam_drivers.nodes.recorder import RecordOptions, record
+from dualpam_drivers.ros.teardown import destroy_nodes
 from dualpam_sim.tools import cli
 
 TYPESTORE = get_typestore(Stores.ROS2_JAZZY)
@@ -338,8 +339,7 @@ def test_live_recorded_run_scores_as_in_memory(tmp_path):
         thread.join()
         executor.shutdown()
         spinner.join()
-        reference.destroy_node()
-        node.destroy_node()
+        destroy_nodes([reference, node])
         rclpy.try_shutdown(context=ctx)
     scores = score_cli.score_bags([bag], ScoreOptions(reference_topic='/score_live/reference',
                                                       angle_topic='/score_live/joint_states',

@@ -6,9 +6,11 @@ participant by first removing that listener with an infinite timeout, which spin
 a discovery callback is running then.  The listener is read here through Fast DDS's own
 ``DomainParticipant::get_listener``, which `teardown` does not use.
 """
+import ast
 import ctypes
 import os
 import time
+from pathlib import Path
 
 import rclpy
 from rclpy.exceptions import InvalidHandle
@@ -74,7 +76,7 @@ def test_a_peer_sees_the_nodes_leave_at_once(context):
             time.sleep(0.05)
     finally:
         rclpy.try_shutdown(context=other)
-        probe.destroy_node()
+        teardown.destroy_nodes([probe])
 
 
 def test_without_fast_dds_nothing_is_detached_and_the_nodes_still_go(context, monkeypatch):
@@ -112,3 +114,18 @@ def test_run_self_looping_node_detaches_the_listener_before_close(node_process_s
     code = run_self_looping_node(lambda ctx: Looping('teardown_looping', context=ctx),
                                  ['teardown'], 'teardown', ())
     assert (code, seen) == (0, [None])
+
+
+def test_the_suite_destroys_its_own_nodes_through_destroy_nodes():
+    """Outside a node's own `destroy_node` or `close`, no test calls ``destroy_node()``: a
+    test process destroys its nodes while the node processes it watches go away, just when
+    rmw's own teardown can hang (doc/testing.md, "Isolation")."""
+    calls = []
+    for path in sorted(Path(__file__).parent.glob('*.py')):
+        tree = ast.parse(path.read_text())
+        exempt = {id(call) for f in ast.walk(tree) if isinstance(f, ast.FunctionDef)
+                  and f.name in ('destroy_node', 'close') for call in ast.walk(f)}
+        calls += [f'{path.name}:{n.lineno}' for n in ast.walk(tree)
+                  if isinstance(n, ast.Call) and getattr(n.func, 'attr', '') == 'destroy_node'
+                  and id(n) not in exempt]
+    assert calls == []

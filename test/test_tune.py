@@ -10,6 +10,7 @@ import pytest
 import yaml
 
 from dualpam_control.core.compound_references import Steps
+from dualpam_drivers.ros.teardown import destroy_nodes
 from dualpam_sim.calibration.evaluators import LocalEvaluator
 from dualpam_sim.tools import cli
 from dualpam_sim.tuning import command, space
@@ -97,7 +98,7 @@ def test_command_end_to_end_and_the_yaml_loads_into_the_node(tmp_path, capsys, c
         for name in problem.names:
             assert flat[name] == pytest.approx(values[name], rel=1e-12), name
     finally:
-        node.destroy_node()
+        destroy_nodes([node])
 
 
 @pytest.mark.parametrize('argv, reason', [
