@@ -57,7 +57,7 @@ def core_loop():
     return record
 
 
-def run_rig(board):
+def run_rig(board, domain_id):
     """Arm, start the reference, run N samples; the record, driver diagnostics, emulator."""
     rig = rig_overrides(board)
     cfg = RigConfig.from_values(rig_values(rig))
@@ -66,7 +66,7 @@ def run_rig(board):
                                       ('watchdog_timeout_ms', 10000.0), ('autostart', False))
     options = rig_options(overrides=overrides)
     context = rclpy.Context()
-    rclpy.init(context=context)
+    rclpy.init(context=context, domain_id=domain_id)
     board.gate(AI)
     # the core loop's plant of run 0 (seed [0, 0]): the same plant and sensor noise
     nodes, emulator = [], RigEmulator(board, cfg, Plant(n=1, seed=[0, 0]),
@@ -121,8 +121,9 @@ def run_rig(board):
     return recorder.record(), t_start_ns, diagnostics, emulator
 
 
-def test_the_hardware_path_tracks_the_reference_like_the_core_loop(board, core_loop):
-    record, t_start_ns, diagnostics, emulator = run_rig(board)
+def test_the_hardware_path_tracks_the_reference_like_the_core_loop(board, core_loop,
+                                                                   quiet_domain_id):
+    record, t_start_ns, diagnostics, emulator = run_rig(board, quiet_domain_id)
     assert emulator.late_answers == 0
     assert diagnostics['arming'] == 'armed'
     assert diagnostics['guardian'] is True

@@ -50,13 +50,13 @@ def driver_overrides(board):
 
 
 class Rig:
-    """Driver + probe + independent readers on one executor."""
+    """Driver + probe + independent readers on one executor, in a DDS domain of their own."""
 
-    def __init__(self, board):
+    def __init__(self, board, domain_id):
         self.board = board
         board.set_ai(AI, REST)
         self.context = rclpy.Context()
-        rclpy.init(context=self.context)
+        rclpy.init(context=self.context, domain_id=domain_id)
         self.ex = make_executor('events', self.context)
         self.ns = next(_NAMESPACES)
         self.driver = DaqDriverNode(context=self.context, namespace=self.ns,
@@ -128,8 +128,8 @@ class Rig:
 
 
 @pytest.fixture
-def rig(board):
-    r = Rig(board)
+def rig(board, quiet_domain_id):
+    r = Rig(board, quiet_domain_id)
     yield r
     r.close()
 
