@@ -10,7 +10,8 @@ mutex, and the call spins for ever.  It only waits when a discovery callback (a 
 endpoint or participant coming or going) is running in one of the participant's threads, and
 that callback needs the same mutex to end.  A graph stopped all at once is just that moment.
 The stuck process burns a core and no signal ends it (rclpy holds the GIL through
-``rcl_node_fini``, so no Python handler runs).
+``rcl_node_fini``, so no Python handler runs).  The same busy wait is eProsima/Fast-DDS
+issue #6513 (https://github.com/eProsima/Fast-DDS/issues/6513).
 
 The way round: `detach_discovery_listener` removes the listener first, with a finite timeout,
 which waits as it should (the mutex is released, the callback ends).  The participant's own
