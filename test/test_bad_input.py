@@ -22,7 +22,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 from rosbags.typesys import Stores, get_typestore
 
@@ -541,12 +541,13 @@ class _Reached(Exception):
 
 @PROPERTY
 @given(content=CSV_FILES)
+@example(content=b'time_s,angle_deg\n0,0\n1,0')      # accepted: the shortest play allowed
 def test_property_demo_reference_csv(content, monkeypatch):
     with tempfile.TemporaryDirectory() as tmp:
         csv_path, out = Path(tmp, 'ref.csv'), Path(tmp, 'out')
         csv_path.write_bytes(content)
 
-        def simulate(jobs, seed):
+        def simulate(jobs, *_args):                      # as closed_loop.simulate_jobs
             assert not out.exists()                      # nothing made before the work
             raise _Reached(jobs[0].reference.reference)
 
