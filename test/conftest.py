@@ -57,6 +57,30 @@ def board(library, tmp_path, monkeypatch):
 
 
 @pytest.fixture
+def calibrate_start(tmp_path):
+    """``dualpam calibrate`` with no fit steps on one PID row (the paper's 20 deg / 2 s), one
+    repeat, one worker, plus the given options: returns its output directory and the 'after'
+    column of its residuals.csv by label."""
+    import csv
+
+    from dualpam_sim.tools import cli
+
+    def run(*options):
+        table = tmp_path / 't.csv'
+        table.write_text('amplitude_deg,period_s,mae_deg,rmse_deg,e_max_deg,e_min_deg\n'
+                         '20,2,9.1,12,24,-22\n')
+        out = tmp_path / 'fit'
+        assert cli.main(['calibrate', '--targets', str(table), '--method', 'pid', '--params',
+                         'plate_stiffness_nm_per_rad', '--repeats', '1', '--cma-evals', '0',
+                         '--lsq-steps', '0', '--workers', '1', *options, '--out',
+                         str(out)]) == 0
+        with open(out / 'residuals.csv', newline='') as f:
+            return out, {r['residual']: float(r['after']) for r in csv.DictReader(f)}
+
+    return run
+
+
+@pytest.fixture
 def short_gain_limit(monkeypatch):
     """``dualpam calibrate --gain-limit`` with its sweep at 3 periods per run (7 in the
     command), to keep the command's tests short; yields the patched term class."""
@@ -71,3 +95,27 @@ def short_gain_limit(monkeypatch):
 
     monkeypatch.setattr(command, 'GainLimitTerm', ShortTerm)
     yield ShortTerm
+
+
+@pytest.fixture
+def fixed_trends(monkeypatch):
+    """``dualpam calibrate --trends`` with a term whose twin misses two trends, whatever the
+    twin: (a)'s top zones by 5 kPa (half a unit of 10 kPa) and the falling branches by 0.5 deg
+    (two units of 0.25 deg); yields the patched term class (its `RESIDUALS` by hand)."""
+    from dataclasses import dataclass
+
+    from dualpam_sim.calibration import command
+    from dualpam_sim.calibration.trends_term import TrendsTerm
+    from dualpam_sim.experiments.hysteresis_trends import TREND_NAMES, Trend
+
+    margins = (-5.0, 8.0, 0.01, 40.0, 35.0, 0.2, 0.03, -0.5)
+
+    @dataclass(frozen=True)
+    class FixedTrends(TrendsTerm):
+        RESIDUALS = (0.5, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 2.0)
+
+        def trends(self, params):
+            return [Trend(n, m, '-') for n, m in zip(TREND_NAMES, margins)]
+
+    monkeypatch.setattr(command, 'TrendsTerm', FixedTrends)
+    yield FixedTrends

@@ -22,6 +22,7 @@ from dualpam_sim.calibration import parameters
 from dualpam_sim.calibration.bag_runs import read_recorded_run
 from dualpam_sim.calibration.gain_limit import GainLimitTerm
 from dualpam_sim.calibration.problems import BagProblem
+from dualpam_sim.calibration.trends_term import TrendsTerm
 from dualpam_sim.experiments.closed_loop import Job, simulate_jobs
 from dualpam_sim.physics.params import PlantParams
 from dualpam_sim.physics.params_file import load_plant_params
@@ -123,13 +124,15 @@ def test_calibrate_from_bags_recovers_the_parameters(bags, tmp_path, capsys):
     assert 'least squares' in capsys.readouterr().out
 
 
-def test_a_bag_fit_appends_the_gain_limit(bags, tmp_path, short_gain_limit):
-    """``--gain-limit`` on bags: the start alone is evaluated (no fit steps); the residuals are
-    the replay's, then the gain limit's four, labelled, and the replay's are those of a plain
-    BagProblem. (The sweep plays 3 periods per run here, 7 in the command.)"""
+def test_a_bag_fit_appends_the_gain_limit_and_the_trends(bags, tmp_path, short_gain_limit,
+                                                        fixed_trends):
+    """``--gain-limit --trends`` on bags: the start alone is evaluated (no fit steps); the
+    residuals are the replay's, then the gain limit's four and the trends' eight, labelled, and
+    the replay's are those of a plain BagProblem. (The sweep plays 3 periods per run here, 7 in
+    the command; the trends are `fixed_trends`'.)"""
     out = tmp_path / 'fit'
     argv = ['calibrate', '--bags', str(bags[0][0]), '--params', NAMES[0], '--cma-evals', '0',
-            '--lsq-steps', '0', '--workers', '1', '--stride', '10', '--gain-limit',
+            '--lsq-steps', '0', '--workers', '1', '--stride', '10', '--gain-limit', '--trends',
             '--out', str(out)]
     assert cli.main(argv) == 0
     with open(out / 'residuals.csv', newline='') as f:
@@ -138,6 +141,9 @@ def test_a_bag_fit_appends_the_gain_limit(bags, tmp_path, short_gain_limit):
     rows = parameters.parse_names(NAMES[:1])
     replay = BagProblem((run,), rows, DEFAULT, stride=10).residuals(
         parameters.values_of(DEFAULT, rows))
-    assert [r['residual'] for r in res[-4:]] == GainLimitTerm.labels()
-    assert [float(r['before']) for r in res[:-4]] == pytest.approx(replay, rel=1e-5, abs=1e-6)
+    extra = len(GainLimitTerm.labels()) + len(fixed_trends.RESIDUALS)
+    assert [r['residual'] for r in res[-extra:]] == GainLimitTerm.labels() + TrendsTerm.labels()
+    assert [float(r['before']) for r in res[-8:]] == list(fixed_trends.RESIDUALS)
+    assert [float(r['before']) for r in res[:-extra]] == pytest.approx(replay, rel=1e-5,
+                                                                       abs=1e-6)
     assert '| gain limit 20deg/8s ringing |' in (out / 'before_after.md').read_text()

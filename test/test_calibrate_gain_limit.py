@@ -1,5 +1,4 @@
 """`dualpam calibrate --gain-limit`: the gain sweep's shape as residuals of a fit."""
-import csv
 import math
 import pickle
 from dataclasses import replace
@@ -14,7 +13,6 @@ from dualpam_sim.calibration.targets import TargetRow
 from dualpam_sim.experiments import gain_sweep
 from dualpam_sim.experiments.closed_loop import ControllerSettings
 from dualpam_sim.physics.params import PlantParams
-from dualpam_sim.tools import cli
 
 
 def row(period, factor, rmse, hold, repeat=0):
@@ -71,20 +69,11 @@ def test_a_table_problem_appends_the_residuals_and_their_labels():
     assert pickle.loads(pickle.dumps(problem)) == problem      # sent to worker processes
 
 
-def test_the_command_reports_the_gain_limit(tmp_path, capsys, short_gain_limit):
+def test_the_command_reports_the_gain_limit(capsys, short_gain_limit, calibrate_start):
     """With no fit steps the command evaluates the start only: the four residuals are in
     residuals.csv and before_after.md, and the header's command repeats the option. (The sweep
     plays 3 periods per run here, 7 in the command.)"""
-    table = tmp_path / 't.csv'
-    table.write_text('amplitude_deg,period_s,mae_deg,rmse_deg,e_max_deg,e_min_deg\n'
-                     '20,2,9.1,12,24,-22\n')
-    out = tmp_path / 'fit'
-    assert cli.main(['calibrate', '--targets', str(table), '--method', 'pid', '--params',
-                     'plate_stiffness_nm_per_rad', '--repeats', '1', '--cma-evals', '0',
-                     '--lsq-steps', '0', '--workers', '1', '--gain-limit', '--out',
-                     str(out)]) == 0
-    with open(out / 'residuals.csv', newline='') as f:
-        res = {r['residual']: float(r['after']) for r in csv.DictReader(f)}
+    out, res = calibrate_start('--gain-limit')
     assert len(res) == 8 and all(label in res for label in GainLimitTerm.labels())
     assert res['gain limit 20deg/8s ringing'] == 0.0            # the shipped twin rings at k = 6
     assert '| gain limit 20deg/2s optimum |' in (out / 'before_after.md').read_text()

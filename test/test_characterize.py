@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from dualpam_drivers.errors import CommandError
-from dualpam_sim.experiments import characterize
+from dualpam_sim.experiments import characterize, hysteresis_trends
 
 PERIOD_S = 16.0
 
@@ -30,7 +30,8 @@ def records():
     fast = characterize.protocols(PERIOD_S)
     slow_a = characterize.protocols(2 * PERIOD_S, cycles=3)[0]
     runs = characterize.run_protocols(fast + (slow_a,), seed=0)
-    return {'a': Measured(runs[0]), 'b': Measured(runs[1]), 'a_slow': Measured(runs[2])}
+    return {'a': Measured(runs[0]), 'b': Measured(runs[1]), 'a_slow': Measured(runs[2]),
+            'runs': runs}
 
 
 def widths(record, key):
@@ -98,6 +99,12 @@ def test_hysteresis_is_rate_independent(records):
         assert np.max(np.abs(diff)) < 1.0                       # same loop at half the speed
 
 
+def test_the_trends_margins_agree(records):
+    """`hysteresis_trends` reads the trends that the tests above assert as positive margins."""
+    found = hysteresis_trends.trends(*records['runs'])
+    assert all(t.holds for t in found), found
+
+
 def test_every_protocol_runs_on_one_actuator():
     """The same protocol twice in one batch: the angles differ by the sensor noise alone
     (0.05 deg per reading, so about 0.07 deg RMS between two runs), not by the +-2 % stiffness
@@ -126,7 +133,7 @@ def test_records_are_open_loop_runs_of_the_pressure_wave(records):
     assert 'after 5 s at 420 kPa' in b.time_origin
 
 
-def test_cli_writes_csv_and_plots(tmp_path):
+def test_cli_writes_csv_and_plots(tmp_path, capsys):
     parser = argparse.ArgumentParser()
     characterize.add_arguments(parser)
     args = parser.parse_args(['--out', str(tmp_path), '--period-s', '4', '--cycles', '2',
@@ -140,6 +147,8 @@ def test_cli_writes_csv_and_plots(tmp_path):
     assert all(float(r['top_width_kpa']) >= 0 and float(r['bottom_width_kpa']) >= 0 for r in rows)
     for name in ('loops_a.png', 'loops_b.png'):
         assert (tmp_path / name).read_bytes()[:8] == b'\x89PNG\r\n\x1a\n'
+    assert not (tmp_path / 'trends.csv').exists()               # 2 loops: too few
+    assert 'not checked (protocol (a) at 4 s has 2 loops' in capsys.readouterr().out
 
 
 def test_cli_refuses_a_last_cycle_without_amplitude(tmp_path):

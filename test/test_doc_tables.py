@@ -10,7 +10,7 @@ import csv
 import pytest
 
 from dualpam_drivers.errors import CommandError
-from dualpam_sim.experiments import characterize
+from dualpam_sim.experiments import characterize, hysteresis_trends
 from dualpam_sim.experiments import demo as experiment_demo
 from dualpam_sim.experiments import paper as experiment_paper
 
@@ -101,3 +101,27 @@ def test_characterize_table_goes_into_the_page(tmp_path):
         assert cells[5] == f"{float(row['top_width_kpa']):.1f}"
         assert cells[6] == f"{float(row['bottom_width_kpa']):.1f}"
         assert cells[3] == f"{float(row['p_min_kpa']):.1f} - {float(row['p_max_kpa']):.1f}"
+
+
+def test_characterize_writes_the_trends_with_seven_cycles(tmp_path, capsys):
+    """Seven cycles (here of 2 s, too fast to be quasi-static): trends.csv has one row per trend
+    of hysteresis_trends, holds exactly where the margin is positive; the same is printed and,
+    after the dead-zone table and a blank line, in the page's block."""
+    page = page_with(tmp_path, 'characterize-table')
+    args = _args(characterize, ['--out', str(tmp_path), '--period-s', '2', '--doc', str(page)])
+    assert characterize.run(args) == 0
+    with open(tmp_path / 'trends.csv', newline='') as f:
+        rows = list(csv.DictReader(f))
+    assert [r['trend'] for r in rows] == list(hysteresis_trends.TREND_NAMES)
+    assert all(r['holds'] == ('1' if float(r['margin']) > 0 else '0') for r in rows)
+    printed = capsys.readouterr().out
+    lines = block_of(page, 'characterize-table').splitlines()
+    table_end = 2 + 7 * 4                                       # header, rule, 7 loops x 4 runs
+    assert lines[table_end] == '' and lines[table_end + 1].startswith('| trend of Sec. II-B |')
+    assert len(lines) == table_end + 3 + len(rows)
+    for r, line in zip(rows, lines[table_end + 3:]):
+        verdict = 'holds' if r['holds'] == '1' else 'FAILS'
+        assert f"{r['trend']:<26} {verdict:<5} margin {float(r['margin']):+.3g}" in printed
+        cells = [c.strip() for c in line.strip('|').split('|')]
+        assert cells[:2] == [f"`{r['trend']}`", 'yes' if r['holds'] == '1' else 'no']
+        assert cells[2].split()[0] == f"{float(r['margin']):+.3g}"

@@ -7,7 +7,8 @@ so that the protocol's runs (paper Sec. IV, the paper's gains) reproduce the tab
 e_max and e_min row by row. ``dualpam calibrate --bags BAG [BAG ...] --out DIR`` fits them so
 that the recorded valve volts, played into the twin, give the recorded angle and pressures.
 ``--gain-limit`` adds the residuals of the outer gain's limit to either fit
-(`dualpam_sim.calibration.gain_limit`), so that the fitted twin keeps it.
+(`dualpam_sim.calibration.gain_limit`), so that the fitted twin keeps it, and ``--trends`` the
+residuals of the hysteresis trends of paper Sec. II-B (`dualpam_sim.calibration.trends_term`).
 
 The fit (`dualpam_sim.calibration.fit`): CMA-ES on the non-smooth parameters, then bounded
 least squares on the smooth ones, seeded; evaluations run in parallel on local worker
@@ -32,8 +33,9 @@ from dualpam_sim.calibration.bag_runs import read_recorded_run
 from dualpam_sim.calibration.evaluators import add_evaluator_options, make_evaluator
 from dualpam_sim.calibration.fit import fit
 from dualpam_sim.calibration.gain_limit import GainLimitTerm
-from dualpam_sim.calibration.problems import BagProblem, TableProblem
+from dualpam_sim.calibration.problems import BagProblem, TableProblem, extra_labels
 from dualpam_sim.calibration.targets import read_target_files
+from dualpam_sim.calibration.trends_term import TrendsTerm
 from dualpam_sim.physics.params_file import add_plant_params_option, plant_params_from_args
 
 __all__ = ['parse_bounds', 'build_problem', 'command_line', 'add_arguments', 'run']
@@ -61,16 +63,17 @@ def build_problem(args: argparse.Namespace):
     if args.repeats < 1:
         raise CommandError('--repeats must be >= 1')
     term = GainLimitTerm(args.seed) if args.gain_limit else None
+    trends = TrendsTerm(args.seed) if args.trends else None
     if args.targets:
         targets = read_target_files(args.targets, args.method)
         return TableProblem(tuple(targets), rows, base, args.repeats, args.seed,
-                            gain_limit=term)
+                            gain_limit=term, trends=trends)
     if args.method:
         raise CommandError('--method applies to --targets tables, not to bags')
     if args.stride < 1 or args.skip_s < 0:
         raise CommandError('--stride must be >= 1 and --skip-s >= 0')
     runs = tuple(read_recorded_run(b, base.sample_period_s, base.p_atm_pa) for b in args.bags)
-    return BagProblem(runs, rows, base, args.stride, args.skip_s, term)
+    return BagProblem(runs, rows, base, args.stride, args.skip_s, term, trends)
 
 
 def command_line(args: argparse.Namespace) -> str:
@@ -90,6 +93,8 @@ def command_line(args: argparse.Namespace) -> str:
         parts += ['--plant-params', str(args.plant_params)]
     if args.gain_limit:
         parts += ['--gain-limit']
+    if args.trends:
+        parts += ['--trends']
     parts += ['--repeats', str(args.repeats), '--seed', str(args.seed), '--cma-evals',
               str(args.cma_evals), '--lsq-steps', str(args.lsq_steps), '--rounds',
               str(args.rounds), '--out', str(args.out)]
@@ -120,6 +125,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help='also fit the outer gain limit: at 20 deg / 2 s and / 8 s under '
                              'PID the RMSE lowest at K_P(0) <= 2 x 0.08 kPa/deg and the loop '
                              'ringing at 6 x (four residuals, one gain sweep per evaluation)')
+    parser.add_argument('--trends', action='store_true',
+                        help='also fit the hysteresis trends of paper Sec. II-B (one residual '
+                             'per trend, zero where it holds; protocols (a) and (b) at a 16 s '
+                             'cycle and (a) at 32 s per evaluation)')
     parser.add_argument('--repeats', type=int, default=5,
                         help='repeats per target reference (tables; common random numbers)')
     parser.add_argument('--seed', type=int, default=0, help='seed of the runs and of CMA-ES')
@@ -156,7 +165,7 @@ def run(args: argparse.Namespace) -> int:
     outputs.write_params_file(out / 'plant.yaml', fitted, command_line(args))
     outputs.write_parameters_csv(out / 'parameters.csv', result)
     outputs.write_convergence(out / 'convergence.csv', out / 'convergence.png', result)
-    extra = problem.gain_limit.labels() if problem.gain_limit else []
+    extra = extra_labels(problem)
     if args.targets:
         labels = problem.labels()
         table = outputs.table_before_after(problem.targets, problem.means(result.start),

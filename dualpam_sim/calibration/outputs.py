@@ -7,7 +7,7 @@ In the output directory:
   plant node (``plant_params_file``) and the main job;
 - ``parameters.csv``: each fitted parameter's unit, bounds, start and fitted value;
 - ``before_after.md``: per target table (or per bag), the target and the twin before and after;
-  with ``--gain-limit``, the gain limit's residuals before and after;
+  with ``--gain-limit`` or ``--trends``, their residuals before and after;
 - ``residuals.csv``: every residual before and after (label, before, after);
 - ``convergence.csv`` and ``convergence.png``: the cost of every evaluation and the best so far.
 """
@@ -77,7 +77,8 @@ def bags_before_after(runs, before: Sequence[tuple], after: Sequence[tuple]) -> 
 
 def residuals_before_after(labels: Sequence[str], before: Sequence[float],
                            after: Sequence[float]) -> str:
-    """Markdown: named residuals before and after (0 where the gain limit's shape holds)."""
+    """Markdown: named residuals before and after (0 where the gain limit's shape or the trend
+    holds)."""
     lines = ['', '| residual | before | after |', '|---|---|---|']
     lines += [f'| {label} | {b:.3g} | {a:.3g} |' for label, b, a in zip(labels, before, after)]
     return '\n'.join(lines) + '\n'

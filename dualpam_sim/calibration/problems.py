@@ -13,7 +13,8 @@ deterministic for a seed:
   over ``PRESSURE_SCALE_KPA``, every `stride`-th sample after `skip_s`.
 
 Either may append the gain limit's residuals (`gain_limit`: a
-`dualpam_sim.calibration.gain_limit.GainLimitTerm`) to its own.
+`dualpam_sim.calibration.gain_limit.GainLimitTerm`) and then the hysteresis trends' (`trends`:
+a `dualpam_sim.calibration.trends_term.TrendsTerm`) to its own.
 """
 from dataclasses import dataclass
 from typing import Optional, Sequence
@@ -25,11 +26,12 @@ from dualpam_sim.calibration import parameters
 from dualpam_sim.calibration.bag_runs import RecordedRun, replay
 from dualpam_sim.calibration.gain_limit import GainLimitTerm
 from dualpam_sim.calibration.targets import BANDS, FITTED_METRICS, TargetRow
+from dualpam_sim.calibration.trends_term import TrendsTerm
 from dualpam_sim.experiments.closed_loop import ControllerSettings, Job, simulate_jobs
 from dualpam_sim.experiments.paper import protocol_reference
 from dualpam_sim.physics.params import PlantParams
 
-__all__ = ['ANGLE_SCALE_DEG', 'PRESSURE_SCALE_KPA', 'TableProblem', 'BagProblem']
+__all__ = ['ANGLE_SCALE_DEG', 'PRESSURE_SCALE_KPA', 'TableProblem', 'BagProblem', 'extra_labels']
 
 #: Angle difference that counts as one unit of residual in a bag fit, deg.
 ANGLE_SCALE_DEG = 1.0
@@ -37,9 +39,19 @@ ANGLE_SCALE_DEG = 1.0
 PRESSURE_SCALE_KPA = 10.0
 
 
-def _appended(term: Optional[GainLimitTerm], own: np.ndarray, params: PlantParams) -> np.ndarray:
-    """`own` residuals, then those of the gain limit `term` of `params` (if any)."""
-    return own if term is None else np.concatenate([own, term.residuals(params)])
+def _terms(problem) -> list:
+    """The extra terms of a problem that it has, in residual order."""
+    return [t for t in (problem.gain_limit, problem.trends) if t is not None]
+
+
+def _appended(problem, own: np.ndarray, params: PlantParams) -> np.ndarray:
+    """`own` residuals, then those of the problem's extra terms on `params`."""
+    return np.concatenate([own] + [t.residuals(params) for t in _terms(problem)])
+
+
+def extra_labels(problem) -> list[str]:
+    """The labels of the residuals a problem's extra terms append (gain limit, trends)."""
+    return [label for t in _terms(problem) for label in t.labels()]
 
 
 @dataclass(frozen=True)
@@ -53,6 +65,7 @@ class TableProblem:
     seed: int = 0
     settings: Optional[ControllerSettings] = None
     gain_limit: Optional[GainLimitTerm] = None
+    trends: Optional[TrendsTerm] = None
 
     def params(self, values: Sequence[float]) -> PlantParams:
         """The plant with the fitted parameters set to `values` (their units)."""
@@ -78,16 +91,14 @@ class TableProblem:
 
     def residuals(self, values: Sequence[float]) -> np.ndarray:
         """Residuals at `values`, one per target row and fitted metric (row-major), then the
-        gain limit's."""
-        return _appended(self.gain_limit, self.residuals_of(self.means(values)),
-                         self.params(values))
+        extra terms' (`extra_labels`)."""
+        return _appended(self, self.residuals_of(self.means(values)), self.params(values))
 
     def labels(self) -> list[str]:
         """One label per residual: ``<method> <amplitude>deg/<period>s <metric>``, then the
-        gain limit's."""
+        extra terms'."""
         return ([f'{t.method.value} {t.amplitude_deg:g}deg/{t.period_s:g}s {m}'
-                 for t in self.targets for m in FITTED_METRICS]
-                + ([] if self.gain_limit is None else self.gain_limit.labels()))
+                 for t in self.targets for m in FITTED_METRICS] + extra_labels(self))
 
 
 @dataclass(frozen=True)
@@ -100,6 +111,7 @@ class BagProblem:
     stride: int = 25
     skip_s: float = 0.5
     gain_limit: Optional[GainLimitTerm] = None
+    trends: Optional[TrendsTerm] = None
 
     def params(self, values: Sequence[float]) -> PlantParams:
         """The plant with the fitted parameters set to `values` (their units)."""
@@ -121,10 +133,10 @@ class BagProblem:
         return out
 
     def residuals(self, values: Sequence[float]) -> np.ndarray:
-        """Residuals at `values`: every run's angle, then pressure residuals; then the gain
-        limit's."""
+        """Residuals at `values`: every run's angle, then pressure residuals; then the extra
+        terms' (`extra_labels`)."""
         own = np.concatenate([np.concatenate(part) for part in self._parts(values)])
-        return _appended(self.gain_limit, own, self.params(values))
+        return _appended(self, own, self.params(values))
 
     def rms(self, values: Sequence[float]) -> list[tuple[float, float]]:
         """Per run, the RMS angle error (deg) and RMS pressure error (kPa) of the replay."""

@@ -19,10 +19,12 @@ again at ``--slow-factor`` times the period to check that the loops do not depen
 all on one actuator (one draw of the per-run plant variation).
 
 Outputs in ``--out DIR``: ``deadzones.csv`` (one row per protocol, period and loop: pressure
-and angle range, mean gradient, top and bottom dead-zone widths in kPa) and
-``loops_a.png``, ``loops_b.png`` (angle against pressure, dead-zones highlighted).  With
-``--doc PAGE`` the dead-zone table also goes, as Markdown, into the generated block
-``characterize-table`` of that page.  Each protocol's run is a
+and angle range, mean gradient, top and bottom dead-zone widths in kPa),
+``loops_a.png``, ``loops_b.png`` (angle against pressure, dead-zones highlighted) and, with
+7 or more loops per protocol, ``trends.csv``: whether each trend of Sec. II-B holds, with its
+margin (`dualpam_sim.experiments.hysteresis_trends`; also printed).  With
+``--doc PAGE`` the dead-zone table and the trends also go, as Markdown, into the generated
+block ``characterize-table`` of that page.  Each protocol's run is a
 `dualpam_control.evaluation.run_record.RunRecord` (open loop: no reference angle).
 """
 import argparse
@@ -39,15 +41,15 @@ from dualpam_control.evaluation.reference_info import describe_reference
 from dualpam_control.evaluation.run_record import RunRecord
 from dualpam_drivers.daq import analog_scaling as scaling
 from dualpam_drivers.errors import CommandError
-from dualpam_sim.experiments import deadzone
+from dualpam_sim.experiments import deadzone, hysteresis_trends
 from dualpam_sim.physics.params import PlantParams
 from dualpam_sim.physics.params_file import add_plant_params_option, plant_params_from_args
 from dualpam_sim.physics.plant import Plant
 from dualpam_sim.tools.doc_blocks import add_doc_option, check_block, write_doc_block
 
 __all__ = ['CSV_COLUMNS', 'PRESSURE_B_START_KPA', 'VENT_V', 'DOC_BLOCK', 'Protocol',
-           'ProtocolRun', 'protocols', 'run_protocols', 'rows', 'write_csv', 'deadzone_table',
-           'plot_loops', 'add_arguments', 'run']
+           'ProtocolRun', 'protocols', 'run_protocols', 'rows', 'write_csv', 'write_trends_csv',
+           'deadzone_table', 'trends_table', 'plot_loops', 'add_arguments', 'run']
 
 #: Columns of deadzones.csv.
 CSV_COLUMNS = ('protocol', 'period_s', 'loop', 'p_min_kpa', 'p_max_kpa', 'theta_min_deg',
@@ -171,6 +173,15 @@ def write_csv(path: os.PathLike, table: Iterable[Mapping]) -> None:
                              for k, v in row.items()})
 
 
+def write_trends_csv(path: os.PathLike, found: Iterable[hysteresis_trends.Trend]) -> None:
+    """Write ``trend,holds,margin,unit`` per trend to ``path``."""
+    with open(path, 'w', newline='') as f:
+        writer = csv.writer(f, lineterminator='\n')
+        writer.writerow(('trend', 'holds', 'margin', 'unit'))
+        for t in found:
+            writer.writerow((t.name, int(t.holds), f'{t.margin:.6g}', t.unit))
+
+
 def deadzone_table(table: Iterable[Mapping]) -> str:
     """The dead-zone rows as a Markdown table (pressures kPa gauge, angles deg)."""
     lines = ['| protocol | cycle period (s) | loop | pressure (kPa) | angle (deg) '
@@ -180,6 +191,14 @@ def deadzone_table(table: Iterable[Mapping]) -> str:
                      f"| {r['p_min_kpa']:.1f} - {r['p_max_kpa']:.1f} "
                      f"| {r['theta_min_deg']:.1f} - {r['theta_max_deg']:.1f} "
                      f"| {r['top_width_kpa']:.1f} | {r['bottom_width_kpa']:.1f} |")
+    return '\n'.join(lines) + '\n'
+
+
+def trends_table(found: Iterable[hysteresis_trends.Trend]) -> str:
+    """The trends as a Markdown table: name, holds or fails, margin with its unit."""
+    lines = ['| trend of Sec. II-B | holds | margin |', '|---|---|---|']
+    lines += [f"| `{t.name}` | {'yes' if t.holds else 'no'} | {t.margin_text()} |"
+              for t in found]
     return '\n'.join(lines) + '\n'
 
 
@@ -256,6 +275,17 @@ def run(args: argparse.Namespace) -> int:
         print(f"{r['protocol']:>4} {r['period_s']:8.0f} {r['loop']:4d} {r['p_min_kpa']:7.1f} "
               f"{r['p_max_kpa']:7.1f} {r['theta_min_deg']:7.1f} {r['theta_max_deg']:7.1f} "
               f"{r['top_width_kpa']:8.1f} {r['bottom_width_kpa']:10.1f}")
-    print(f'wrote {os.path.join(args.out, "deadzones.csv")}, loops_a.png, loops_b.png')
-    write_doc_block(args.doc, DOC_BLOCK, deadzone_table(table))
+    written, block = 'loops_a.png, loops_b.png', deadzone_table(table)
+    try:
+        found = hysteresis_trends.trends(runs[0], runs[1], runs[2])
+    except ValueError as err:                    # too few loops: fewer --cycles
+        print(f'trends of paper Sec. II-B: not checked ({err})')
+    else:
+        print('trends of paper Sec. II-B (margin > 0: holds):')
+        print(hysteresis_trends.describe(found))
+        write_trends_csv(os.path.join(args.out, 'trends.csv'), found)
+        written += ', trends.csv'
+        block += '\n' + trends_table(found)
+    print(f'wrote {os.path.join(args.out, "deadzones.csv")}, {written}')
+    write_doc_block(args.doc, DOC_BLOCK, block)
     return 0

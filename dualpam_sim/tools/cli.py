@@ -22,7 +22,8 @@ SUBCOMMANDS = {
     'main': ('dualpam_sim.graph.main_job',
              'the main job: a simulated closed-loop run, recorded and scored'),
     'characterize': ('dualpam_sim.experiments.characterize',
-                     'hysteresis protocols (a), (b) on the plant; dead-zone widths and loop plots'),
+                     'hysteresis protocols (a), (b) on the plant; dead-zone widths, loop plots '
+                     'and the trends of Sec. II-B'),
     'experiment paper': ('dualpam_sim.experiments.paper',
                          "the paper's protocol: 9 references x 3 methods x 5 repeats"),
     'experiment demo': ('dualpam_sim.experiments.demo',
