@@ -138,6 +138,7 @@ def test_cli_writes_csv_and_plots(tmp_path, capsys):
     characterize.add_arguments(parser)
     args = parser.parse_args(['--out', str(tmp_path), '--period-s', '4', '--cycles', '2',
                               '--decrement-kpa', '150', '--slow-factor', '1.5'])
+    (tmp_path / 'trends.csv').write_text('an earlier run\'s\n')
     assert characterize.run(args) == 0
     with open(tmp_path / 'deadzones.csv', newline='') as f:
         rows = list(csv.DictReader(f))
@@ -147,7 +148,7 @@ def test_cli_writes_csv_and_plots(tmp_path, capsys):
     assert all(float(r['top_width_kpa']) >= 0 and float(r['bottom_width_kpa']) >= 0 for r in rows)
     for name in ('loops_a.png', 'loops_b.png'):
         assert (tmp_path / name).read_bytes()[:8] == b'\x89PNG\r\n\x1a\n'
-    assert not (tmp_path / 'trends.csv').exists()               # 2 loops: too few
+    assert not (tmp_path / 'trends.csv').exists()               # 2 loops: too few, and stale
     assert 'not checked (protocol (a) at 4 s has 2 loops' in capsys.readouterr().out
 
 

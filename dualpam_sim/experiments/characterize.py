@@ -22,7 +22,8 @@ Outputs in ``--out DIR``: ``deadzones.csv`` (one row per protocol, period and lo
 and angle range, mean gradient, top and bottom dead-zone widths in kPa),
 ``loops_a.png``, ``loops_b.png`` (angle against pressure, dead-zones highlighted) and, with
 7 or more loops per protocol, ``trends.csv``: whether each trend of Sec. II-B holds, with its
-margin (`dualpam_sim.experiments.hysteresis_trends`; also printed).  With
+margin (`dualpam_sim.experiments.hysteresis_trends`; also printed; with fewer, an earlier
+run's ``trends.csv`` there is removed, as it would not describe these runs).  With
 ``--doc PAGE`` the dead-zone table and the trends also go, as Markdown, into the generated
 block ``characterize-table`` of that page.  Each protocol's run is a
 `dualpam_control.evaluation.run_record.RunRecord` (open loop: no reference angle).
@@ -280,6 +281,8 @@ def run(args: argparse.Namespace) -> int:
         found = hysteresis_trends.trends(runs[0], runs[1], runs[2])
     except ValueError as err:                    # too few loops: fewer --cycles
         print(f'trends of paper Sec. II-B: not checked ({err})')
+        if os.path.exists(os.path.join(args.out, 'trends.csv')):   # an earlier run's
+            os.remove(os.path.join(args.out, 'trends.csv'))
     else:
         print('trends of paper Sec. II-B (margin > 0: holds):')
         print(hysteresis_trends.describe(found))
