@@ -81,20 +81,26 @@ def calibrate_start(tmp_path):
 
 
 @pytest.fixture
-def short_gain_limit(monkeypatch):
-    """``dualpam calibrate --gain-limit`` with its sweep at 3 periods per run (7 in the
-    command), to keep the command's tests short; yields the patched term class."""
+def fixed_gain_limit(monkeypatch):
+    """``dualpam calibrate --gain-limit`` with a term that runs no sweep and gives its
+    `RESIDUALS` whatever the twin (the sweep's own residuals: test_calibrate_gain_limit.py);
+    yields the patched term class."""
     from dataclasses import dataclass
+
+    import numpy as np
 
     from dualpam_sim.calibration import command
     from dualpam_sim.calibration.gain_limit import GainLimitTerm
 
     @dataclass(frozen=True)
-    class ShortTerm(GainLimitTerm):
-        cycles: int = 3
+    class FixedGainLimit(GainLimitTerm):
+        RESIDUALS = (1.5, 0.0, 0.0, 0.25)
 
-    monkeypatch.setattr(command, 'GainLimitTerm', ShortTerm)
-    yield ShortTerm
+        def residuals(self, params):
+            return np.array(self.RESIDUALS)
+
+    monkeypatch.setattr(command, 'GainLimitTerm', FixedGainLimit)
+    yield FixedGainLimit
 
 
 @pytest.fixture

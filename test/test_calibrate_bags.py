@@ -124,12 +124,11 @@ def test_calibrate_from_bags_recovers_the_parameters(bags, tmp_path, capsys):
     assert 'least squares' in capsys.readouterr().out
 
 
-def test_a_bag_fit_appends_the_gain_limit_and_the_trends(bags, tmp_path, short_gain_limit,
+def test_a_bag_fit_appends_the_gain_limit_and_the_trends(bags, tmp_path, fixed_gain_limit,
                                                         fixed_trends):
     """``--gain-limit --trends`` on bags: the start alone is evaluated (no fit steps); the
     residuals are the replay's, then the gain limit's four and the trends' eight, labelled, and
-    the replay's are those of a plain BagProblem. (The sweep plays 3 periods per run here, 7 in
-    the command; the trends are `fixed_trends`'.)"""
+    the replay's are those of a plain BagProblem. (The terms are the fixtures' fixed ones.)"""
     out = tmp_path / 'fit'
     argv = ['calibrate', '--bags', str(bags[0][0]), '--params', NAMES[0], '--cma-evals', '0',
             '--lsq-steps', '0', '--workers', '1', '--stride', '10', '--gain-limit', '--trends',
@@ -143,7 +142,8 @@ def test_a_bag_fit_appends_the_gain_limit_and_the_trends(bags, tmp_path, short_g
         parameters.values_of(DEFAULT, rows))
     extra = len(GainLimitTerm.labels()) + len(fixed_trends.RESIDUALS)
     assert [r['residual'] for r in res[-extra:]] == GainLimitTerm.labels() + TrendsTerm.labels()
-    assert [float(r['before']) for r in res[-8:]] == list(fixed_trends.RESIDUALS)
+    assert [float(r['before']) for r in res[-extra:]] == list(fixed_gain_limit.RESIDUALS
+                                                              + fixed_trends.RESIDUALS)
     assert [float(r['before']) for r in res[:-extra]] == pytest.approx(replay, rel=1e-5,
                                                                        abs=1e-6)
     assert '| gain limit 20deg/8s ringing |' in (out / 'before_after.md').read_text()

@@ -55,27 +55,26 @@ def test_the_residuals_read_the_sweeps_own_verdicts():
     assert min(slack) > 0.5, slack
 
 
-def test_a_table_problem_appends_the_residuals_and_their_labels():
+def test_a_table_problem_appends_the_residuals_and_their_labels(fixed_gain_limit):
     rows = parameters.parse_names(['plate_stiffness_nm_per_rad'])
     target = TargetRow('t', 20.0, 2.0, Method.PID, dict.fromkeys(
         ('mae_deg', 'rmse_deg', 'e_max_deg', 'e_min_deg'), 1.0))
-    term = GainLimitTerm(cycles=3)
-    problem = TableProblem((target,), rows, PlantParams(), 1, gain_limit=term)
+    problem = TableProblem((target,), rows, PlantParams(), 1, gain_limit=fixed_gain_limit())
     start = parameters.values_of(PlantParams(), rows)
     plain = replace(problem, gain_limit=None)
     assert list(problem.residuals(start)) == pytest.approx(
-        list(plain.residuals(start)) + list(term.residuals(PlantParams())))
+        list(plain.residuals(start)) + list(fixed_gain_limit.RESIDUALS))
     assert problem.labels() == plain.labels() + GainLimitTerm.labels()
-    assert pickle.loads(pickle.dumps(problem)) == problem      # sent to worker processes
+    sent = replace(problem, gain_limit=GainLimitTerm(cycles=3))   # to worker processes
+    assert pickle.loads(pickle.dumps(sent)) == sent
 
 
-def test_the_command_reports_the_gain_limit(capsys, short_gain_limit, calibrate_start):
+def test_the_command_reports_the_gain_limit(capsys, fixed_gain_limit, calibrate_start):
     """With no fit steps the command evaluates the start only: the four residuals are in
-    residuals.csv and before_after.md, and the header's command repeats the option. (The sweep
-    plays 3 periods per run here, 7 in the command.)"""
+    residuals.csv and before_after.md, and the header's command repeats the option."""
     out, res = calibrate_start('--gain-limit')
-    assert len(res) == 8 and all(label in res for label in GainLimitTerm.labels())
-    assert res['gain limit 20deg/8s ringing'] == 0.0            # the shipped twin rings at k = 6
+    assert len(res) == 8
+    assert [res[label] for label in GainLimitTerm.labels()] == list(fixed_gain_limit.RESIDUALS)
     assert '| gain limit 20deg/2s optimum |' in (out / 'before_after.md').read_text()
     assert '--gain-limit' in (out / 'plant.yaml').read_text().splitlines()[1]
     assert 'gain limit 20deg/8s optimum' in capsys.readouterr().out
