@@ -57,6 +57,30 @@ def board(library, tmp_path, monkeypatch):
 
 
 @pytest.fixture
+def one_row_problem():
+    """Makes a `TableProblem` of one PID target row (20 deg / 2 s, every metric 1 deg) that
+    fits the plate stiffness on one repeat, with the given extra terms (``gain_limit=``,
+    ``trends=``); returns it, the same problem without extra terms, and its start values."""
+    from dataclasses import replace
+
+    from dualpam_control.core.compensator import Method
+    from dualpam_sim.calibration import parameters
+    from dualpam_sim.calibration.problems import TableProblem
+    from dualpam_sim.calibration.targets import TargetRow
+    from dualpam_sim.physics.params import PlantParams
+
+    def make(**terms):
+        rows = parameters.parse_names(['plate_stiffness_nm_per_rad'])
+        target = TargetRow('t', 20.0, 2.0, Method.PID, dict.fromkeys(
+            ('mae_deg', 'rmse_deg', 'e_max_deg', 'e_min_deg'), 1.0))
+        problem = TableProblem((target,), rows, PlantParams(), 1, **terms)
+        plain = replace(problem, gain_limit=None, trends=None)
+        return problem, plain, parameters.values_of(PlantParams(), rows)
+
+    return make
+
+
+@pytest.fixture
 def calibrate_start(tmp_path):
     """``dualpam calibrate`` with no fit steps on one PID row (the paper's 20 deg / 2 s), one
     repeat, one worker, plus the given options: returns its output directory and the 'after'

@@ -5,11 +5,7 @@ from dataclasses import replace
 
 import pytest
 
-from dualpam_control.core.compensator import Method
-from dualpam_sim.calibration import parameters
 from dualpam_sim.calibration.gain_limit import GainLimitTerm, shape_residuals
-from dualpam_sim.calibration.problems import TableProblem
-from dualpam_sim.calibration.targets import TargetRow
 from dualpam_sim.experiments import gain_sweep
 from dualpam_sim.experiments.closed_loop import ControllerSettings
 from dualpam_sim.physics.params import PlantParams
@@ -55,13 +51,9 @@ def test_the_residuals_read_the_sweeps_own_verdicts():
     assert min(slack) > 0.5, slack
 
 
-def test_a_table_problem_appends_the_residuals_and_their_labels(fixed_gain_limit):
-    rows = parameters.parse_names(['plate_stiffness_nm_per_rad'])
-    target = TargetRow('t', 20.0, 2.0, Method.PID, dict.fromkeys(
-        ('mae_deg', 'rmse_deg', 'e_max_deg', 'e_min_deg'), 1.0))
-    problem = TableProblem((target,), rows, PlantParams(), 1, gain_limit=fixed_gain_limit())
-    start = parameters.values_of(PlantParams(), rows)
-    plain = replace(problem, gain_limit=None)
+def test_a_table_problem_appends_the_residuals_and_their_labels(fixed_gain_limit,
+                                                               one_row_problem):
+    problem, plain, start = one_row_problem(gain_limit=fixed_gain_limit())
     assert list(problem.residuals(start)) == pytest.approx(
         list(plain.residuals(start)) + list(fixed_gain_limit.RESIDUALS))
     assert problem.labels() == plain.labels() + GainLimitTerm.labels()

@@ -1,13 +1,9 @@
 """`dualpam calibrate --trends`: the hysteresis trends of paper Sec. II-B as residuals of a fit."""
 import pickle
-from dataclasses import replace
 
 import pytest
 
-from dualpam_control.core.compensator import Method
-from dualpam_sim.calibration import parameters
-from dualpam_sim.calibration.problems import TableProblem
-from dualpam_sim.calibration.targets import TargetRow
+from dualpam_sim.calibration.gain_limit import GainLimitTerm
 from dualpam_sim.calibration.trends_term import SCALES, TrendsTerm
 from dualpam_sim.experiments.hysteresis_trends import TREND_NAMES
 from dualpam_sim.physics.params import PlantParams
@@ -22,25 +18,15 @@ def test_residuals_by_hand(fixed_trends):
     assert TrendsTerm.labels() == [f'trend {n}' for n in TREND_NAMES]
 
 
-def test_a_table_problem_appends_the_residuals_and_their_labels(fixed_trends):
-    rows = parameters.parse_names(['plate_stiffness_nm_per_rad'])
-    target = TargetRow('t', 20.0, 2.0, Method.PID, dict.fromkeys(
-        ('mae_deg', 'rmse_deg', 'e_max_deg', 'e_min_deg'), 1.0))
-    problem = TableProblem((target,), rows, PlantParams(), 1, trends=fixed_trends())
-    start = parameters.values_of(PlantParams(), rows)
-    plain = replace(problem, trends=None)
+def test_a_table_problem_appends_the_gain_limit_then_the_trends(fixed_gain_limit, fixed_trends,
+                                                               one_row_problem):
+    problem, plain, start = one_row_problem(gain_limit=fixed_gain_limit(),
+                                            trends=fixed_trends())
     assert list(problem.residuals(start)) == pytest.approx(
-        list(plain.residuals(start)) + list(fixed_trends.RESIDUALS))
-    assert problem.labels() == plain.labels() + TrendsTerm.labels()
-
-
-def test_the_term_is_sent_to_workers():
-    """Problems go to worker processes or a Ray cluster by pickle."""
-    rows = parameters.parse_names(['plate_stiffness_nm_per_rad'])
-    target = TargetRow('t', 20.0, 2.0, Method.PID, dict.fromkeys(
-        ('mae_deg', 'rmse_deg', 'e_max_deg', 'e_min_deg'), 1.0))
-    problem = TableProblem((target,), rows, PlantParams(), 1, trends=TrendsTerm(3, 20.0))
-    assert pickle.loads(pickle.dumps(problem)) == problem
+        list(plain.residuals(start)) + list(fixed_gain_limit.RESIDUALS + fixed_trends.RESIDUALS))
+    assert problem.labels() == plain.labels() + GainLimitTerm.labels() + TrendsTerm.labels()
+    sent, _, _ = one_row_problem(trends=TrendsTerm(3, 20.0))     # to worker processes
+    assert pickle.loads(pickle.dumps(sent)) == sent
 
 
 def test_the_command_reports_the_trends(capsys, fixed_trends, calibrate_start):
