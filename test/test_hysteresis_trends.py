@@ -5,7 +5,8 @@ import numpy as np
 import pytest
 
 from dualpam_sim.calibration import parameters
-from dualpam_sim.experiments import characterize, hysteresis_trends
+from dualpam_sim.calibration.trends_term import TrendsTerm
+from dualpam_sim.experiments import hysteresis_trends
 from dualpam_sim.physics.params import PlantParams
 
 
@@ -82,11 +83,10 @@ def test_too_few_loops_is_refused():
 def test_a_soft_friction_loses_the_widening_and_the_rate_independence():
     """A twin a wide-bounds fit once reached (doc/plant.md, "The shipped twin": pre-sliding
     stiffness 1e5 N/m, exhaust ratio 0.2): its top dead-zones no longer widened with bending and
-    its loops depended on the speed. Protocols at 16 s and 32 s, as test_characterize.py's."""
+    its loops depended on the speed. Protocols at 16 s and 32 s (`TrendsTerm`'s runs), as
+    test_characterize.py's."""
     rows = parameters.parse_names(['exhaust_conductance_ratio', 'friction_stiffness_n_per_m'])
     soft = parameters.apply(PlantParams(), rows, [0.2, 1e5])
-    runs = characterize.run_protocols(
-        characterize.protocols(16.0) + (characterize.protocols(32.0, cycles=3)[0],), soft)
-    found = {t.name: t for t in hysteresis_trends.trends(*runs)}
+    found = {t.name: t for t in TrendsTerm().trends(soft)}
     assert not found['a_top_widens'].holds and not found['rate_independent_widths'].holds
     assert found['a_top_widens'].margin < -1.0 and found['rate_independent_widths'].margin < -0.1

@@ -277,16 +277,17 @@ def run(args: argparse.Namespace) -> int:
               f"{r['p_max_kpa']:7.1f} {r['theta_min_deg']:7.1f} {r['theta_max_deg']:7.1f} "
               f"{r['top_width_kpa']:8.1f} {r['bottom_width_kpa']:10.1f}")
     written, block = 'loops_a.png, loops_b.png', deadzone_table(table)
+    trends_path = os.path.join(args.out, 'trends.csv')
     try:
         found = hysteresis_trends.trends(runs[0], runs[1], runs[2])
     except ValueError as err:                    # too few loops: fewer --cycles
         print(f'trends of paper Sec. II-B: not checked ({err})')
-        if os.path.exists(os.path.join(args.out, 'trends.csv')):   # an earlier run's
-            os.remove(os.path.join(args.out, 'trends.csv'))
+        if os.path.exists(trends_path):          # an earlier run's
+            os.remove(trends_path)
     else:
         print('trends of paper Sec. II-B (margin > 0: holds):')
         print(hysteresis_trends.describe(found))
-        write_trends_csv(os.path.join(args.out, 'trends.csv'), found)
+        write_trends_csv(trends_path, found)
         written += ', trends.csv'
         block += '\n' + trends_table(found)
     print(f'wrote {os.path.join(args.out, "deadzones.csv")}, {written}')
