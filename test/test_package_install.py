@@ -80,12 +80,14 @@ def test_setup_cfg_sends_scripts_to_lib_dualpam():
     assert cfg['install']['install_scripts'] == '$base/lib/dualpam'
 
 
-def test_dualpam_help_lists_every_subcommand():
+def test_dualpam_help_lists_every_subcommand_with_its_help_in_one_column():
     from dualpam_sim.tools.cli import SUBCOMMANDS
     out = subprocess.run([sys.executable, '-m', 'dualpam_sim.tools.cli', '--help'],
                          capture_output=True, text=True, check=True).stdout
-    for name in SUBCOMMANDS:
-        assert name in out
+    rows = out.split('subcommands:\n', 1)[1].splitlines()
+    assert [row.split('  ')[1] for row in rows] == list(SUBCOMMANDS)
+    columns = {row.index(help_) for row, (_, help_) in zip(rows, SUBCOMMANDS.values())}
+    assert len(columns) == 1, rows
 
 
 @pytest.mark.parametrize('name',

@@ -59,7 +59,8 @@ def _top_parser():
         description='Adaptforward control of a dual-PAM soft bending actuator. '
                     "Run 'dualpam SUBCOMMAND --help' for a subcommand's options, units and "
                     'defaults.')
-    lines = [f'  {name:<14} {help_}' for name, (_, help_) in SUBCOMMANDS.items()]
+    width = max(map(len, SUBCOMMANDS))
+    lines = [f'  {name:<{width}}  {help_}' for name, (_, help_) in SUBCOMMANDS.items()]
     parser.epilog = 'subcommands:\n' + '\n'.join(lines)
     parser.formatter_class = argparse.RawDescriptionHelpFormatter
     return parser
