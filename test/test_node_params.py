@@ -269,29 +269,22 @@ def _tables():
     ]
 
 
-#: Bounds no consistent set of values reaches: the inner ends of a lower/upper pair that share
-#: one range (a descriptor's range cannot say lower < upper; the node refuses such a pair with
-#: the reason). Strict: an xfail that passes fails the run.
-_KNOWN_UNREACHABLE = {
-    ('daq_driver', 'valve_min_v', 'maximum'), ('daq_driver', 'valve_max_v', 'minimum'),
-    ('daq_driver', 'pressure_sensor_min_v', 'maximum'),
-    ('daq_driver', 'pressure_sensor_max_v', 'minimum'),
-    ('daq_driver', 'angle_min_deg', 'maximum'), ('daq_driver', 'angle_max_deg', 'minimum'),
-}
+#: The daq_driver's lower/upper pairs that share one range: a descriptor's range cannot say
+#: lower < upper, so the inner ends (the lower one's maximum, the upper one's minimum) are
+#: values no consistent set reaches, and the node refuses them naming the pair.
+_SHARED_RANGE_PAIRS = [('valve_min_v', 'valve_max_v'),
+                       ('pressure_sensor_min_v', 'pressure_sensor_max_v'),
+                       ('angle_min_deg', 'angle_max_deg')]
+_INNER_ENDS = {(lower, 'maximum') for lower, _ in _SHARED_RANGE_PAIRS} | \
+    {(upper, 'minimum') for _, upper in _SHARED_RANGE_PAIRS}
 
 
 def _bound_cases():
-    cases = []
-    for table, specs, _, _ in _tables():
-        for spec in specs:
-            for end in ('minimum', 'maximum'):
-                if getattr(spec, end) is not None:
-                    marks = ([pytest.mark.xfail(strict=True, reason='range wider than the '
-                                                'consistency check allows')]
-                             if (table, spec.name, end) in _KNOWN_UNREACHABLE else [])
-                    cases.append(pytest.param(table, spec.name, end, marks=marks,
-                                              id=f'{table}.{spec.name}.{end}'))
-    return cases
+    return [pytest.param(table, spec.name, end, id=f'{table}.{spec.name}.{end}')
+            for table, specs, _, _ in _tables() for spec in specs
+            for end in ('minimum', 'maximum')
+            if getattr(spec, end) is not None
+            and not (table == 'daq_driver' and (spec.name, end) in _INNER_ENDS)]
 
 
 def _candidates(spec):
@@ -354,3 +347,20 @@ def test_descriptor_bound_is_accepted_and_just_outside_refused(table, name, end)
     else:
         outside = bound - 1 if end == 'minimum' else bound + 1
     assert not _accepted(specs, build, {**values, name: outside})
+
+
+@pytest.mark.parametrize('lower, upper', _SHARED_RANGE_PAIRS)
+def test_the_inner_ends_of_a_shared_range_are_refused_naming_the_pair(lower, upper):
+    from dualpam_drivers.daq import driver_config
+    from dualpam_drivers.parameters import checked_build, defaults
+    specs, build = driver_config.SPECS, driver_config.DriverConfig.from_values
+    spec = {s.name: s for s in specs}
+    assert (spec[lower].minimum, spec[lower].maximum) == (spec[upper].minimum,
+                                                          spec[upper].maximum)
+    top, bottom = spec[lower].maximum, spec[upper].minimum
+    values = defaults(specs)
+    for inner in ({lower: top}, {upper: bottom}):
+        assert not _reachable(specs, build, {**values, **inner})
+    with pytest.raises(ValueError, match=f'{lower} must be < {upper}'):
+        checked_build(specs, build, {**values, lower: top, upper: top})
+    checked_build(specs, build, {**values, lower: bottom, upper: top})   # the outer ends: fine
