@@ -249,7 +249,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    """Run (a) and (b) at two speeds, write deadzones.csv and the two loop plots."""
+    """Run (a) and (b) at two speeds, write deadzones.csv, the two loop plots and (with 7 or
+    more loops) trends.csv."""
     if not (args.period_s > 0 and args.slow_factor > 0 and args.cycles >= 1):
         raise CommandError('need --period-s > 0, --slow-factor > 0, --cycles >= 1')
     if not 0 < args.first_amplitude_kpa <= PRESSURE_B_START_KPA:

@@ -80,9 +80,9 @@ def _ends_differ(run) -> float:
 def _rate(fast, slow) -> tuple[float, float]:
     """(width margin, branch margin) of the first three loops at two periods."""
     width, branch = np.inf, np.inf
+    tops_fast, tops_slow = _widths(fast, 'top_width_kpa'), _widths(slow, 'top_width_kpa')
     for loop in range(3):
-        w_fast = _widths(fast, 'top_width_kpa')[loop]
-        w_slow = _widths(slow, 'top_width_kpa')[loop]
+        w_fast, w_slow = tops_fast[loop], tops_slow[loop]
         width = min(width, 0.08 - abs(w_slow - w_fast) / max(w_fast, 1e-9))
         p_max = min(fast.zones.loops[loop].p_max_kpa, slow.zones.loops[loop].p_max_kpa)
         pressures = np.linspace(80.0, p_max - 10.0, 50)
@@ -100,12 +100,13 @@ def trends(a, b, a_slow) -> list[Trend]:
             raise ValueError(f'protocol ({run.protocol.name}) at {run.protocol.wave.period_s:g} '
                              f's has {len(run.zones.loops)} loops; the trends need {least}')
     bending = np.array([lp.theta_max_deg for lp in a.zones.loops])
-    top = _widths(a, 'top_width_kpa')[np.argsort(bending)]
+    top_a, bottom_a = _widths(a, 'top_width_kpa'), _widths(a, 'bottom_width_kpa')
+    top = top_a[np.argsort(bending)]
     a_top = min(np.min(np.diff(top)), top.max() - 50.0, 0.2 * top.max() - top[0])
     bottom_b = _widths(b, 'bottom_width_kpa')
     span_b = np.array([lp.p_max_kpa - lp.p_min_kpa for lp in b.zones.loops])
     share = bottom_b[1:5] / span_b[1:5]
-    top6, bottom6 = _widths(a, 'top_width_kpa')[:6], _widths(a, 'bottom_width_kpa')[:6]
+    top6, bottom6 = top_a[:6], bottom_a[:6]
     scale = min(np.log(top6.max() / max(top6.min(), 1e-9)) - np.log(5.0),
                 np.log(1.5) - np.log(bottom6.max() / max(bottom6.min(), 1e-9)))
     width, branch = _rate(a, a_slow)
