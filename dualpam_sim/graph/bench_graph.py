@@ -56,6 +56,7 @@ from dualpam_sim.graph.bench_processes import discard_output, stop_workers
 from dualpam_sim.graph.bench_skeleton import SkeletonResult, measure_skeleton
 from dualpam_sim.graph.bringup import GraphOptions, ProcessGraph, run_single_process
 from dualpam_sim.graph.cpu_pinning import add_pin_option, pin_cpus
+from dualpam_sim.graph.fifo_priority import check_fifo_permitted, rt_priority
 from dualpam_sim.graph.node_table import GRAPH, graph_name
 from dualpam_sim.tools.bench_tables import markdown_table, measured_line
 from dualpam_sim.tools.doc_blocks import add_doc_option, check_block, write_doc_block
@@ -110,7 +111,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="measuring window of the graph's skeleton at --rate (the graph's "
                              'nodes and wiring without their computation), separate processes '
                              'and one process, s (0: none)')
-    parser.add_argument('--rt-priority', type=int, default=0, metavar='N',
+    parser.add_argument('--rt-priority', type=rt_priority, default=0, metavar='N',
                         help='SCHED_FIFO priority of plant, driver and pressure loops '
                              '(separate processes) and of the whole graph (single process) in '
                              'the real-time runs; 0: normal scheduling')
@@ -593,6 +594,8 @@ def run(args: argparse.Namespace) -> int:
         raise CommandError(f'--skeleton-duration must be >= 0, got {args.skeleton_duration}')
     check_block(args.doc, DOC_BLOCK)
     pin = pin_cpus(args.pin)
+    if args.rt_priority:
+        check_fifo_permitted(args.rt_priority)
     load_before = os.getloadavg()[0]
     results = {'rate': args.rate, 'duration_s': args.duration, 'sweep': {},
                'sweep_duration_s': args.sweep_duration, 'lockstep': {},

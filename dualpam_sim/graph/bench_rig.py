@@ -36,6 +36,7 @@ from dualpam_drivers.errors import CommandError
 from dualpam_sim.graph import rig_critical
 from dualpam_sim.graph.bench_graph import DiagnosticsProbe
 from dualpam_sim.graph.bringup import DRIVER, ProcessGraph
+from dualpam_sim.graph.fifo_priority import rt_priority
 from dualpam_sim.graph.rig_bringup import default_rig_file, rig_options, rig_processes
 from dualpam_sim.rig_emulator.emulator import RigEmulator
 from dualpam_sim.rig_emulator.fake_board import FakeBoard, build_fake_caio
@@ -59,7 +60,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help='seconds measured, after the warm-up')
     parser.add_argument('--warmup', type=float, default=3.0, metavar='S',
                         help='seconds after arming left out of the statistics')
-    parser.add_argument('--rt-priority', type=int, default=rig_critical.DEFAULT_RT_PRIORITY,
+    parser.add_argument('--rt-priority', type=rt_priority, default=rig_critical.DEFAULT_RT_PRIORITY,
                         metavar='N', help='SCHED_FIFO priority of the driver + pressure-loops '
                                           'process (0: normal scheduling)')
     add_doc_option(parser, DOC_BLOCK)

@@ -28,8 +28,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Optional
 
-import yaml
-from rclpy.parameter import Parameter, parameter_dict_from_yaml_file
+from rclpy.parameter import Parameter
 
 from dualpam_control.core.compensator import Method
 from dualpam_drivers.daq.driver_config import SPECS as DRIVER_SPECS
@@ -38,8 +37,10 @@ from dualpam_drivers.ros.runtime import run_nodes
 from dualpam_drivers.ros.stop_signals import StopRequest, stop_request
 from dualpam_sim.graph.child_processes import spawn, stop_processes
 from dualpam_sim.graph.cpu_pinning import add_pin_option, pin_cpus, pin_prefix
+from dualpam_sim.graph.fifo_priority import check_fifo_permitted, rt_priority
 from dualpam_sim.graph.link_vent import SimLinkVent
 from dualpam_sim.graph.node_table import CRITICAL, GRAPH, NODES, graph_name
+from dualpam_sim.graph.params_check import check_graph_parameters, given_values
 from dualpam_sim.graph.run_end import (
     RunEnd,
     exit_description,
@@ -177,17 +178,9 @@ def node_command(exe: str, ns: str, options: GraphOptions) -> list:
 def driver_vent_v(options: GraphOptions) -> float:
     """The driver's ``vent_v`` [V] in the graph of `options` (its params files, then the
     overrides; else the parameter's default): what the supervisor writes for a dead driver."""
-    value = next(s.default for s in DRIVER_SPECS if s.name == 'vent_v')
-    for path in options.files():
-        try:
-            found = parameter_dict_from_yaml_file(path, use_wildcard=True,
-                                                  target_nodes=['/' + DRIVER]).get('vent_v')
-        except (RuntimeError, OSError, ValueError, yaml.YAMLError):
-            continue                 # no /daq_driver block (or the driver refuses the file)
-        if found is not None:
-            value = Parameter.from_parameter_msg(found).value
-    value = dict(options.node_overrides(DRIVER)).get('vent_v', value)
-    return float(value)
+    given = given_values(options.files(), ((DRIVER, '/'),), options.node_overrides)[DRIVER]
+    return float(given.get('vent_v', next(s.default for s in DRIVER_SPECS
+                                          if s.name == 'vent_v')))
 
 
 class ProcessGraph:
@@ -365,7 +358,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help='ROS parameters file(s) (default: config/dualpam.yaml)')
     parser.add_argument('--executor', choices=('events', 'single'), default='events',
                         help='executor for --single-process')
-    parser.add_argument('--rt-priority', type=int, default=0, metavar='N',
+    parser.add_argument('--rt-priority', type=rt_priority, default=0, metavar='N',
                         help='SCHED_FIFO priority N (1-99, needs the right to) for plant, '
                              'daq_driver and the pressure loops, or for the whole process with '
                              '--single-process; 0: normal scheduling')
@@ -518,6 +511,8 @@ def run_graph(options: GraphOptions, single_process: bool = False, respawn: bool
     if respawn and single_process:
         raise CommandError('--respawn restarts node processes: it needs one process per node, '
                            'not --single-process')
+    if options.rt_priority:
+        check_fifo_permitted(options.rt_priority)
     ending = run_ending(stop_request(), needs or {}, timeout_s)
     if single_process:
         return _run_single(options, ending, prog)
@@ -547,6 +542,8 @@ def run_processes(options: GraphOptions) -> int:
 def run(args: argparse.Namespace) -> int:
     """``dualpam sim``."""
     stop_request()                   # Ctrl-C from here on is a stop request, never a traceback
-    end = run_graph(options_from_args(args), single_process=args.single_process,
-                    respawn=args.respawn, timeout_s=args.timeout)
+    options = options_from_args(args)
+    check_graph_parameters(options)
+    end = run_graph(options, single_process=args.single_process, respawn=args.respawn,
+                    timeout_s=args.timeout)
     return report_end('dualpam sim', end)

@@ -1,11 +1,13 @@
 """The main job: the node graph on the simulated plant runs the default experiment, recorded and
 scored.
 
-Starts the recorder (a node process of its own, so that recording never slows the loop), then
-the whole graph on the simulated plant in lockstep (simulated time, deterministic for a seed)
-with the params file's reference (default: the paper's 20 deg, 8 s sinusoid about 30 deg,
-7 periods), waits for the run to end, closes the bag and scores it over the central 5 periods
-(paper Sec. IV).  Prints where the bag, the table and the plots are.
+Checks every node's parameters first (`params_check`: a bad params file or value is one line
+and exit code 2, with nothing written).  Starts the recorder (a node process of its own, so
+that recording never slows the loop), then the whole graph on the simulated plant in lockstep
+(simulated time, deterministic for a seed) with the params file's reference (default: the
+paper's 20 deg, 8 s sinusoid about 30 deg, 7 periods), waits for the run to end, closes the
+bag and scores it over the central 5 periods (paper Sec. IV).  Prints where the bag, the
+table and the plots are.
 
 Every way out vents first and leaves a closed bag that holds the vent: SIGINT and SIGTERM are a
 stop request from the start on; the graph is stopped, the driver first, and only then the
@@ -18,13 +20,13 @@ import os
 import subprocess
 import sys
 import time
+from dataclasses import replace
 from datetime import datetime, timezone
 from pathlib import Path
 from typing import Sequence
 
-import yaml
-
 from dualpam_control.core.compensator import Method
+from dualpam_control.core.reference_config import ReferenceConfig
 from dualpam_control.tools import score
 from dualpam_drivers.errors import CommandError
 from dualpam_drivers.interrupts import run_interruptible
@@ -39,6 +41,7 @@ from dualpam_sim.graph.bringup import (
     run_graph,
 )
 from dualpam_sim.graph.child_processes import spawn, stop_processes
+from dualpam_sim.graph.params_check import check_graph_parameters
 from dualpam_sim.graph.run_end import EXIT_FAULT, RunEnd, exit_description, stopped_by
 from dualpam_sim.physics.params_file import add_plant_params_option
 
@@ -57,20 +60,13 @@ START_SUBSCRIBERS = 2
 RECORDER_CLOSE_S = 30.0
 
 
-def reference_duration_s(params_files: Sequence[str]) -> float:
-    """Seconds of the sinusoid reference the params files' ``/reference`` sections describe."""
-    values = {}
-    for path in params_files:
-        try:
-            with open(path, encoding='utf-8') as f:
-                doc = yaml.safe_load(f) or {}
-        except (OSError, yaml.YAMLError) as exc:
-            raise CommandError(f'cannot read the params file {path}: {exc}') from None
-        values.update((doc.get('/reference') or {}).get('ros__parameters') or {})
-    if values.get('kind') != 'sinusoid':
+def reference_duration_s(values: dict) -> float:
+    """Seconds of the sinusoid reference that the reference node's checked `values` describe
+    (repeats included)."""
+    if values['kind'] != 'sinusoid':
         raise CommandError("the main job plays a sinusoid reference; use 'dualpam sim' with a "
                            'recorder for other references')
-    return float(values['period_s']) * int(values['cycles']) * int(values['repeats'])
+    return ReferenceConfig.from_values(values).generator.duration_s
 
 
 def _start_recorder(bag: Path) -> subprocess.Popen:
@@ -131,13 +127,13 @@ def main_job(out: Path, method: str = Method.PID_AF.value, seed: int = 0,
     bag, score_dir = out / 'bag', out / 'score'
     if bag.exists():
         raise CommandError(f'{bag} exists already; choose another --out')
-    files = (default_params_file(), *params_files)
-    duration_s = reference_duration_s(files)
-    out.mkdir(parents=True, exist_ok=True)
-    options = GraphOptions(params_files=files, lockstep=True, duration_s=duration_s,
+    options = GraphOptions(params_files=(default_params_file(), *params_files), lockstep=True,
                            seed=seed, method=method, start_subscribers=START_SUBSCRIBERS,
                            start_delay_s=PLANT_START_DELAY_S,
                            plant_params_file=plant_params_file)
+    duration_s = reference_duration_s(check_graph_parameters(options, prog=PROG)['reference'])
+    options = replace(options, duration_s=duration_s)
+    out.mkdir(parents=True, exist_ok=True)
     recorder = _start_recorder(bag)
     try:
         end = _recorder_started(recorder, stop)

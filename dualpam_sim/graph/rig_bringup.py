@@ -46,7 +46,9 @@ from dualpam_sim.graph.bringup import (
     report_end,
     run_ending,
 )
+from dualpam_sim.graph.fifo_priority import rt_priority
 from dualpam_sim.graph.node_table import GRAPH, graph_name
+from dualpam_sim.graph.params_check import check_graph_parameters
 from dualpam_sim.graph.run_end import RunEnd, finished, with_exit_codes
 
 __all__ = ['PROG', 'RIG_GRAPH', 'add_arguments', 'critical_command', 'default_rig_file',
@@ -119,7 +121,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument('--no-record', action='store_true', help='run without the recorder')
     parser.add_argument('--duration', type=float, default=0.0, metavar='S',
                         help='stop after S seconds of wall time; 0: until Ctrl-C')
-    parser.add_argument('--rt-priority', type=int, default=rig_critical.DEFAULT_RT_PRIORITY,
+    parser.add_argument('--rt-priority', type=rt_priority, default=rig_critical.DEFAULT_RT_PRIORITY,
                         metavar='N',
                         help='SCHED_FIFO priority 1-99 of the driver + pressure-loops process, '
                              'with mlockall; 0: neither (doc/rig.md, "Real-time scheduling")')
@@ -175,6 +177,7 @@ def run(args: argparse.Namespace) -> int:
     cfg = load_rig_file(rig_file)        # one line and exit 2 before anything starts
     Caio(cfg.library)                    # the library loads (the boards open in the driver)
     options = rig_options(rig_file, args.params_file)
+    check_graph_parameters(options, RIG_GRAPH, prog=PROG)
     bag = None
     if not args.no_record:
         stamp = datetime.now(timezone.utc).strftime('%Y%m%d_%H%M%S')

@@ -17,7 +17,8 @@ Run by `dualpam rig` (`rig_bringup`) as::
         [--rt-priority N] --ros-args --params-file ... -p ...
 
 The nodes close in reverse start order: the driver, started last, vents first.  At import
-this module loads only the standard library (a launch file imports `MODULE`).
+this module loads only the standard library and `fifo_priority` (a launch file imports
+`MODULE`).
 """
 import argparse
 import ctypes
@@ -25,6 +26,8 @@ import ctypes.util
 import os
 import resource
 import sys
+
+from dualpam_sim.graph.fifo_priority import rt_priority
 
 __all__ = ['DEFAULT_RT_PRIORITY', 'MCL_CURRENT', 'MCL_FUTURE', 'MODULE', 'PROG',
            'SWITCH_INTERVAL_S', 'main', 'realtime']
@@ -73,7 +76,7 @@ def main(argv: list[str] | None = None) -> int:
     argv = list(sys.argv if argv is None else argv)
     cut = argv.index('--ros-args') if '--ros-args' in argv else len(argv)
     parser = argparse.ArgumentParser(prog='rig_critical')
-    parser.add_argument('--rt-priority', type=int, default=0, metavar='N',
+    parser.add_argument('--rt-priority', type=rt_priority, default=0, metavar='N',
                         help='SCHED_FIFO priority 1-99, with mlockall (0: neither)')
     args = parser.parse_args(argv[1:cut])
     sys.setswitchinterval(SWITCH_INTERVAL_S)
