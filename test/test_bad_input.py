@@ -9,9 +9,11 @@ commands are called in-process through their entry points.  Every refusal must b
 line ``<prog>: error: <reason>`` on stderr that names the input, exit code 2, no traceback, and
 no output left behind; an input that turns out to be acceptable must give complete outputs.
 """
+import argparse
 import contextlib
 import csv
 import hashlib
+import importlib
 import io
 import math
 import os
@@ -33,7 +35,7 @@ from dualpam_drivers.bags.writer import BagWriter
 from dualpam_drivers.parameters import checked_build, defaults
 from dualpam_drivers.ros import bag_messages
 from dualpam_sim.experiments import demo
-from dualpam_sim.tools import cli
+from dualpam_sim.tools import arguments, cli
 
 TYPESTORE = get_typestore(Stores.ROS2_JAZZY)
 T_NS = 2_000_000                     # sample period, ns
@@ -210,13 +212,48 @@ def test_demo_refuses_a_missing_or_special_file(tmp_path, no_simulation, make, w
 @pytest.mark.parametrize('options, why', [
     (['--repeats', '0'], '--repeats must be within 1 .. 100'),
     (['--repeats', '101'], '--repeats must be within 1 .. 100'),
-    (['--seed', '-1'], '--seed must be >= 0'),
+    (['--seed', '-1'], 'argument --seed: -1 is not within 0 .. 2147483647'),
+    (['--seed', 'x'], "argument --seed: not an integer: 'x'"),
+    (['--seed', '2147483648'], 'argument --seed: 2147483648 is not within'),
+    (['--colour'], 'unrecognized arguments: --colour'),
     (['--repeats', '100'], 'samples, more than 2e+07'),    # 3 x 100 runs of 3 x 60 s
 ])
 def test_demo_refuses_bad_options(tmp_path, no_simulation, options, why):
     rc, _, err = run_cli(['experiment', 'demo', '--out', str(tmp_path / 'out'), *options])
     assert why in assert_one_error_line(rc, err, DEMO, [options[0]])
     assert not (tmp_path / 'out').exists()
+
+
+def _parser_of(name):
+    module = importlib.import_module(cli.SUBCOMMANDS[name][0])
+    parser = argparse.ArgumentParser()
+    module.add_arguments(parser)
+    return parser
+
+
+SEEDED = sorted(name for name in cli.SUBCOMMANDS
+                if '--seed' in _parser_of(name)._option_string_actions)
+
+
+def test_every_seed_option_takes_the_plant_node_s_range():
+    """A seed one command takes, every other takes (the graph's plant: 0 .. 2**31 - 1)."""
+    assert len(SEEDED) == 10, SEEDED
+    for name in SEEDED:
+        action = _parser_of(name)._option_string_actions['--seed']
+        assert action.type is arguments.seed and action.default == 0, name
+
+
+@pytest.mark.parametrize('name', SEEDED)
+def test_every_command_refuses_a_negative_seed_before_it_starts(name, tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / 'table.csv').write_text('unread')
+    needed = {'calibrate': ['--targets', 'table.csv'], 'tune': ['--method', 'pid_af']}
+    rc, _, err = run_cli([*name.split(), '--out', 'o', *needed.get(name, []), '--seed', '-1']
+                         if '--out' in _parser_of(name)._option_string_actions
+                         else [*name.split(), '--seed', '-1'])
+    assert 'is not within 0 .. 2147483647' in assert_one_error_line(
+        rc, err, f'dualpam {name}', ['--seed'])
+    assert sorted(p.name for p in tmp_path.iterdir()) == ['table.csv']
 
 
 def test_demo_out_at_an_existing_file_is_refused_untouched(tmp_path, no_simulation):
@@ -236,6 +273,44 @@ def test_demo_interrupted_leaves_no_output(tmp_path, monkeypatch):
     rc, stdout, err = run_cli(['experiment', 'demo', '--out', str(out)])
     assert (rc, err) == (143, f'{DEMO}: interrupted by SIGTERM; no output written\n')
     assert stdout == '' and not out.exists()
+
+
+WITH_OUT = sorted(name for name in cli.SUBCOMMANDS
+                  if '--out' in _parser_of(name)._option_string_actions)
+#: Options each command needs besides --out (files it would read come later than --out's check).
+NEEDED = {'calibrate': ['--targets', str(Path(__file__).parent / 'data' /
+                                        'paper_pid_baseline.csv'), '--method', 'pid'],
+          'tune': ['--method', 'pid_af'], 'score': ['bag']}
+
+
+@pytest.mark.parametrize('name', WITH_OUT)
+def test_every_command_refuses_an_out_that_is_a_file_untouched(name, tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / 'taken').write_text('keep me')
+    rc, _, err = run_cli([*name.split(), *NEEDED.get(name, []), '--out', 'taken'])
+    assert 'exists and is not a directory' in assert_one_error_line(
+        rc, err, f'dualpam {name}', ['--out taken'])
+    assert (tmp_path / 'taken').read_text() == 'keep me'
+    assert [p.name for p in tmp_path.iterdir()] == ['taken']
+
+
+@pytest.mark.parametrize('name, module, work', [
+    ('experiment paper', 'dualpam_sim.experiments.paper', 'run_protocol'),
+    ('experiment gain-sweep', 'dualpam_sim.experiments.gain_sweep', 'run_sweep'),
+    ('experiment law-bounds', 'dualpam_sim.experiments.law_bounds', 'run_modes'),
+    ('characterize', 'dualpam_sim.experiments.characterize', 'run_protocols'),
+    ('tune', 'dualpam_sim.tuning.command', 'search'),
+], ids=lambda v: v if ' ' in v or v in ('characterize', 'tune') else None)
+def test_a_command_interrupted_at_its_work_writes_nothing(name, module, work, tmp_path,
+                                                           monkeypatch):
+    """Ctrl-C while the command simulates: its outputs are written only once it is done."""
+    def interrupted(*_args, **_kwargs):
+        raise KeyboardInterrupt
+    monkeypatch.setattr(importlib.import_module(module), work, interrupted)
+    rc, _, err = run_cli([*name.split(), *NEEDED.get(name, []), '--out',
+                          str(tmp_path / 'out')])
+    assert (rc, err) == (130, f'dualpam {name}: interrupted\n')
+    assert not (tmp_path / 'out').exists()
 
 
 # ------------------------------------------------------------------------------ score

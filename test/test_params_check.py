@@ -176,7 +176,8 @@ REFUSED = [
     (['sim', '--lockstep', '--duration', '1', '--params-file', 'bad.yaml'], REASON),
     (['main', '--out', 'run', '--params-file', 'bad.yaml'], REASON),
     (['main', '--out', 'run', '--processes', '--params-file', 'bad.yaml'], REASON),
-    (['main', '--out', 'run', '--seed', '-1'], 'plant: seed must be >= 0, got -1'),
+    (['main', '--out', 'run', '--params-file', 'plant.yaml'],
+     'plant: lockstep_timeout_s must be >= 0.01, got 0.0'),
     (['main', '--out', 'run', '--params-file', 'text.yaml'],
      'the params file text.yaml is not a ROS 2 params file'),
     (['sim', '--duration', '1', '--params-file', 'missing.yaml'],
@@ -194,11 +195,12 @@ def test_commands_refuse_bad_parameters_before_anything_starts(command, reason, 
     write(tmp_path / 'bad.yaml', BAD_FILE)
     write(tmp_path / 'text.yaml', 'just text\n')
     write(tmp_path / 'compound.yaml', {'/reference': block(kind='compound')})
+    write(tmp_path / 'plant.yaml', {'/plant': block(lockstep_timeout_s=0.0)})
     assert cli.main(command) == 2
     err = capsys.readouterr().err.splitlines()
     assert len(err) == 1 and err[0].startswith(f'dualpam {command[0]}: error: {reason}'), err
     assert sorted(p.name for p in tmp_path.iterdir()) == ['bad.yaml', 'compound.yaml',
-                                                          'text.yaml']
+                                                          'plant.yaml', 'text.yaml']
 
 
 def test_the_main_job_runs_for_the_whole_reference_it_is_given():
@@ -235,11 +237,15 @@ def test_rt_priority_refuses_the_rest(text):
 @pytest.mark.parametrize('command', [['sim', '--single-process'], ['sim'], ['rig'],
                                      ['bench', 'graph'], ['bench', 'rig']],
                          ids=' '.join)
-def test_every_rt_priority_option_refuses_a_priority_out_of_range(command, capsys):
-    with pytest.raises(SystemExit) as stop:
-        cli.main([*command, '--rt-priority', '100'])
-    assert stop.value.code == 2
-    assert 'argument --rt-priority: 100 is neither 0' in capsys.readouterr().err
+def test_every_rt_priority_option_refuses_a_priority_out_of_range(command, tmp_path,
+                                                                  monkeypatch, capsys):
+    monkeypatch.chdir(tmp_path)
+    assert cli.main([*command, '--rt-priority', '100']) == 2
+    prog = ' '.join(command[:2] if command[0] == 'bench' else command[:1])
+    assert capsys.readouterr().err.splitlines() == [
+        f'dualpam {prog}: error: argument --rt-priority: 100 is neither 0 (normal '
+        'scheduling) nor a SCHED_FIFO priority (1-99)']
+    assert not list(tmp_path.iterdir())
 
 
 def test_fifo_without_the_right_to_it_is_refused_with_chrt_s_reason():

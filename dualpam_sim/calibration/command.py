@@ -27,6 +27,7 @@ from pathlib import Path
 
 import numpy as np
 
+from dualpam_control.evaluation.output_files import check_output_dir, staged_outputs
 from dualpam_drivers.errors import CommandError
 from dualpam_sim.calibration import outputs, parameters
 from dualpam_sim.calibration.bag_runs import read_recorded_run
@@ -37,6 +38,7 @@ from dualpam_sim.calibration.problems import BagProblem, TableProblem, extra_lab
 from dualpam_sim.calibration.targets import read_target_files
 from dualpam_sim.calibration.trends_term import TrendsTerm
 from dualpam_sim.physics.params_file import add_plant_params_option, plant_params_from_args
+from dualpam_sim.tools.arguments import seed
 
 __all__ = ['parse_bounds', 'build_problem', 'command_line', 'add_arguments', 'run']
 
@@ -131,7 +133,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                              'cycle and (a) at 32 s per evaluation)')
     parser.add_argument('--repeats', type=int, default=5,
                         help='repeats per target reference (tables; common random numbers)')
-    parser.add_argument('--seed', type=int, default=0, help='seed of the runs and of CMA-ES')
+    parser.add_argument('--seed', type=seed, default=0, help='seed of the runs and of CMA-ES')
     parser.add_argument('--cma-evals', type=int, default=48,
                         help='evaluations of each CMA-ES stage (non-smooth parameters)')
     parser.add_argument('--lsq-steps', type=int, default=6,
@@ -151,8 +153,7 @@ def run(args: argparse.Namespace) -> int:
     if min(args.cma_evals, args.lsq_steps) < 0 or args.rounds < 1:
         raise CommandError('--cma-evals and --lsq-steps must be >= 0 and --rounds >= 1')
     problem = build_problem(args)
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
+    out = check_output_dir(args.out)
     kind = f'{len(problem.targets)} target rows' if args.targets else f'{len(args.bags)} bag(s)'
     print(f'dualpam calibrate: {kind}; fitting ' + ', '.join(r.name for r in problem.rows))
     t0 = time.perf_counter()
@@ -162,9 +163,6 @@ def run(args: argparse.Namespace) -> int:
         result = fit(problem, evaluator, seed=args.seed, cma_evals=args.cma_evals,
                      lsq_steps=args.lsq_steps, rounds=args.rounds)
     fitted = problem.params(result.best)
-    outputs.write_params_file(out / 'plant.yaml', fitted, command_line(args))
-    outputs.write_parameters_csv(out / 'parameters.csv', result)
-    outputs.write_convergence(out / 'convergence.csv', out / 'convergence.png', result)
     extra = extra_labels(problem)
     if args.targets:
         labels = problem.labels()
@@ -177,8 +175,12 @@ def run(args: argparse.Namespace) -> int:
     if extra:
         table += outputs.residuals_before_after(extra, result.start_residuals[-len(extra):],
                                                 result.best_residuals[-len(extra):])
-    outputs.write_residuals_csv(out / 'residuals.csv', labels, result)
-    (out / 'before_after.md').write_text('# Calibration: before and after\n\n' + table)
+    with staged_outputs(out) as stage:
+        outputs.write_params_file(stage / 'plant.yaml', fitted, command_line(args))
+        outputs.write_parameters_csv(stage / 'parameters.csv', result)
+        outputs.write_convergence(stage / 'convergence.csv', stage / 'convergence.png', result)
+        outputs.write_residuals_csv(stage / 'residuals.csv', labels, result)
+        (stage / 'before_after.md').write_text('# Calibration: before and after\n\n' + table)
     print(table)
     for row, a, b in zip(result.rows, result.start, result.best):
         print(f'{row.name}: {a:.4g} -> {b:.4g} {row.unit}')

@@ -38,6 +38,7 @@ import numpy as np
 
 from dualpam_control.core.pressure_loop import PressureLoop
 from dualpam_control.core.references import ShrinkingTriangle
+from dualpam_control.evaluation.output_files import check_output_dir, staged_outputs
 from dualpam_control.evaluation.reference_info import describe_reference
 from dualpam_control.evaluation.run_record import RunRecord
 from dualpam_drivers.daq import analog_scaling as scaling
@@ -46,6 +47,7 @@ from dualpam_sim.experiments import deadzone, hysteresis_trends
 from dualpam_sim.physics.params import PlantParams
 from dualpam_sim.physics.params_file import add_plant_params_option, plant_params_from_args
 from dualpam_sim.physics.plant import Plant
+from dualpam_sim.tools.arguments import seed
 from dualpam_sim.tools.doc_blocks import add_doc_option, check_block, write_doc_block
 
 __all__ = ['CSV_COLUMNS', 'PRESSURE_B_START_KPA', 'VENT_V', 'DOC_BLOCK', 'Protocol',
@@ -243,7 +245,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help='amplitude of the first cycle of both protocols, kPa')
     parser.add_argument('--decrement-kpa', type=float, default=60.0,
                         help='amplitude decrease per cycle, kPa')
-    parser.add_argument('--seed', type=int, default=0, help='plant seed (noise, variation)')
+    parser.add_argument('--seed', type=seed, default=0, help='plant seed (noise, variation)')
     add_plant_params_option(parser)
     add_doc_option(parser, DOC_BLOCK)
 
@@ -261,16 +263,13 @@ def run(args: argparse.Namespace) -> int:
                            '(fewer --cycles or a smaller --decrement-kpa)')
     check_block(args.doc, DOC_BLOCK)
     params = plant_params_from_args(args)
-    os.makedirs(args.out, exist_ok=True)
+    out = check_output_dir(args.out)
     kw = dict(cycles=args.cycles, first_amplitude_kpa=args.first_amplitude_kpa,
               decrement_kpa=args.decrement_kpa)
     fast = protocols(args.period_s, **kw)
     slow = protocols(args.period_s * args.slow_factor, **kw)
     runs = run_protocols(fast + slow, params, seed=args.seed)
     table = rows(runs)
-    write_csv(os.path.join(args.out, 'deadzones.csv'), table)
-    for i, name in enumerate(('a', 'b')):
-        plot_loops(os.path.join(args.out, f'loops_{name}.png'), runs[i], runs[i + 2])
     print(f"{'prot':>4} {'period_s':>8} {'loop':>4} {'p_min':>7} {'p_max':>7} "
           f"{'th_min':>7} {'th_max':>7} {'top_kPa':>8} {'bottom_kPa':>10}")
     for r in table:
@@ -278,19 +277,24 @@ def run(args: argparse.Namespace) -> int:
               f"{r['p_max_kpa']:7.1f} {r['theta_min_deg']:7.1f} {r['theta_max_deg']:7.1f} "
               f"{r['top_width_kpa']:8.1f} {r['bottom_width_kpa']:10.1f}")
     written, block = 'loops_a.png, loops_b.png', deadzone_table(table)
-    trends_path = os.path.join(args.out, 'trends.csv')
     try:
         found = hysteresis_trends.trends(runs[0], runs[1], runs[2])
     except ValueError as err:                    # too few loops: fewer --cycles
         print(f'trends of paper Sec. II-B: not checked ({err})')
-        if os.path.exists(trends_path):          # an earlier run's
-            os.remove(trends_path)
+        found = None
     else:
         print('trends of paper Sec. II-B (margin > 0: holds):')
         print(hysteresis_trends.describe(found))
-        write_trends_csv(trends_path, found)
         written += ', trends.csv'
         block += '\n' + trends_table(found)
-    print(f'wrote {os.path.join(args.out, "deadzones.csv")}, {written}')
+    with staged_outputs(out) as stage:
+        write_csv(stage / 'deadzones.csv', table)
+        for i, name in enumerate(('a', 'b')):
+            plot_loops(stage / f'loops_{name}.png', runs[i], runs[i + 2])
+        if found is not None:
+            write_trends_csv(stage / 'trends.csv', found)
+    if found is None and (out / 'trends.csv').is_file():      # an earlier run's
+        (out / 'trends.csv').unlink()
+    print(f'wrote {out / "deadzones.csv"}, {written}')
     write_doc_block(args.doc, DOC_BLOCK, block)
     return 0

@@ -39,6 +39,7 @@ from dualpam_sim.experiments import report
 from dualpam_sim.experiments.closed_loop import Job, simulate_jobs
 from dualpam_sim.experiments.paper_figures import METRICS
 from dualpam_sim.physics.params_file import add_plant_params_option, plant_params_from_args
+from dualpam_sim.tools.arguments import seed
 from dualpam_sim.tools.doc_blocks import add_doc_option, check_block, write_doc_block
 
 __all__ = ['DEMO_COLUMNS', 'METHOD_CHOICES', 'PLAYS', 'DOC_BLOCK', 'MIN_PLAY_S', 'MAX_PLAY_S',
@@ -149,7 +150,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument('--method', choices=sorted(METHOD_CHOICES), default='all',
                         help='compensation method(s) to run')
     parser.add_argument('--repeats', type=int, default=5, help='repeats per method')
-    parser.add_argument('--seed', type=int, default=0,
+    parser.add_argument('--seed', type=seed, default=0,
                         help='batch seed (plant variation and sensor noise of each repeat)')
     add_plant_params_option(parser)
     add_doc_option(parser, DOC_BLOCK)
@@ -158,8 +159,6 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     """Run the demonstration and write its outputs; returns the exit code (0, or 130/143 when
     interrupted by SIGINT/SIGTERM); raises CommandError for bad input, before any work."""
-    if args.seed < 0:
-        raise CommandError(f'--seed must be >= 0, got {args.seed}')
     check_block(args.doc, DOC_BLOCK)
     plant_params = plant_params_from_args(args)
     out = check_output_dir(args.out)

@@ -28,6 +28,7 @@ import numpy as np
 
 from dualpam_control.core.compensator import Method
 from dualpam_control.core.outer_loop import OuterGains
+from dualpam_control.evaluation.output_files import check_output_dir, staged_outputs
 from dualpam_control.evaluation.run_record import RunRecord
 from dualpam_control.evaluation.scoring import score_record
 from dualpam_drivers.errors import CommandError
@@ -35,6 +36,7 @@ from dualpam_sim.experiments.closed_loop import ControllerSettings, Job, simulat
 from dualpam_sim.experiments.paper import CYCLES, protocol_reference
 from dualpam_sim.physics.params import PlantParams
 from dualpam_sim.physics.params_file import add_plant_params_option, plant_params_from_args
+from dualpam_sim.tools.arguments import seed
 from dualpam_sim.tools.doc_blocks import add_doc_option, check_block, write_doc_block
 
 __all__ = ['FACTORS', 'REFERENCES', 'HOLD_S', 'HOLD_WINDOW_S', 'RING_THRESHOLD_DEG',
@@ -223,7 +225,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument('--factors', type=float, nargs='+', default=list(FACTORS),
                         help='factors k on the paper K_P(0) = 0.08 kPa/deg')
     parser.add_argument('--repeats', type=int, default=1, help='repeats per reference and factor')
-    parser.add_argument('--seed', type=int, default=0,
+    parser.add_argument('--seed', type=seed, default=0,
                         help='batch seed (plant variation and sensor noise of each repeat)')
     add_plant_params_option(parser)
     add_doc_option(parser, DOC_BLOCK)
@@ -237,17 +239,17 @@ def run(args: argparse.Namespace) -> int:
         raise CommandError(f'--factors must be finite and > 0, got {args.factors}')
     check_block(args.doc, DOC_BLOCK)
     params = plant_params_from_args(args)
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
+    out = check_output_dir(args.out)
     t0 = time.perf_counter()
     rows = sweep_rows(run_sweep(args.factors, args.repeats, args.seed, params))
     wall = time.perf_counter() - t0
-    write_csv(out / 'gain_sweep.csv', rows)
-    figure = write_figure(out / 'gain_sweep.png', rows)
+    with staged_outputs(out) as stage:
+        write_csv(stage / 'gain_sweep.csv', rows)
+        write_figure(stage / 'gain_sweep.png', rows)
     table = table_markdown(rows)
     print(table)
     print(f'{len(rows)} runs in {wall:.1f} s wall')
     print(f'table:  {out / "gain_sweep.csv"}')
-    print(f'figure: {figure}')
+    print(f'figure: {out / "gain_sweep.png"}')
     write_doc_block(args.doc, DOC_BLOCK, table)
     return 0

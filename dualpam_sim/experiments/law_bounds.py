@@ -33,6 +33,7 @@ import numpy as np
 from dualpam_control.core.compensator import Method
 from dualpam_control.core.compound_references import COMPOUND_REFERENCES, PLAYS, played
 from dualpam_control.core.gain_bounds import GainBounds
+from dualpam_control.evaluation.output_files import check_output_dir, staged_outputs
 from dualpam_control.evaluation.run_record import RunRecord
 from dualpam_control.evaluation.scoring import score_record
 from dualpam_drivers.errors import CommandError
@@ -46,6 +47,7 @@ from dualpam_sim.experiments.gain_sweep import (
 from dualpam_sim.experiments.paper import CYCLES, REFERENCES, protocol_reference
 from dualpam_sim.physics.params import PlantParams
 from dualpam_sim.physics.params_file import add_plant_params_option, plant_params_from_args
+from dualpam_sim.tools.arguments import seed
 from dualpam_sim.tools.doc_blocks import add_doc_option, check_block, write_doc_block
 
 __all__ = ['MODES', 'MAX_CHANGE_PERCENT', 'DOC_BLOCK', 'PROTOCOL_COLUMNS', 'COMPOUND_COLUMNS',
@@ -297,7 +299,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Options of ``dualpam experiment law-bounds``."""
     parser.add_argument('--out', required=True, type=Path, help='output directory (created)')
     parser.add_argument('--repeats', type=int, default=5, help='repeats per reference and mode')
-    parser.add_argument('--seed', type=int, default=0,
+    parser.add_argument('--seed', type=seed, default=0,
                         help='batch seed (plant variation and sensor noise of each repeat)')
     defaults = GainBounds()
     for f in fields(GainBounds):
@@ -325,22 +327,22 @@ def run(args: argparse.Namespace,
         raise CommandError(str(exc)) from None
     check_block(args.doc, DOC_BLOCK)
     params = plant_params_from_args(args)
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
+    out = check_output_dir(args.out)
     t0 = time.perf_counter()
     records = run_modes(args.repeats, args.seed, params, bounds, references=references)
     wall = time.perf_counter() - t0
     protocol = [row for mode in MODES for row in protocol_rows(mode, records[mode])]
     compound = [row for mode in MODES for row in compound_rows(mode, records[mode], references)]
-    write_csv(out / 'law_bounds_protocol.csv', protocol)
-    write_csv(out / 'law_bounds_compound.csv', compound)
-    figure = write_figure(out / 'law_bounds.png', records, references)
+    with staged_outputs(out) as stage:
+        write_csv(stage / 'law_bounds_protocol.csv', protocol)
+        write_csv(stage / 'law_bounds_compound.csv', compound)
+        write_figure(stage / 'law_bounds.png', records, references)
     table = table_markdown(protocol, compound, bounds)
     print(table)
     simulated = float(sum(r.t_s[-1] for recs in records.values() for r in recs))
     print(f'{sum(len(v) for v in records.values())} runs, {simulated:.0f} s simulated in '
           f'{wall:.1f} s wall')
     print(f'tables: {out / "law_bounds_protocol.csv"}, {out / "law_bounds_compound.csv"}')
-    print(f'figure: {figure}')
+    print(f'figure: {out / "law_bounds.png"}')
     write_doc_block(args.doc, DOC_BLOCK, table)
     return 0

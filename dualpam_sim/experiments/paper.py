@@ -21,6 +21,7 @@ from typing import Iterable, Mapping, Optional, Sequence
 from dualpam_control.core.compensator import Method
 from dualpam_control.core.references import Sinusoid
 from dualpam_control.evaluation.band_plots import band_figure
+from dualpam_control.evaluation.output_files import check_output_dir, staged_outputs
 from dualpam_control.evaluation.run_record import RunRecord
 from dualpam_control.evaluation.scoring import score_record, scoring_window
 from dualpam_drivers.errors import CommandError
@@ -28,6 +29,7 @@ from dualpam_sim.experiments import report
 from dualpam_sim.experiments.closed_loop import ControllerSettings, Job, simulate_jobs
 from dualpam_sim.physics.params import PlantParams
 from dualpam_sim.physics.params_file import add_plant_params_option, plant_params_from_args
+from dualpam_sim.tools.arguments import seed
 from dualpam_sim.tools.doc_blocks import add_doc_option, check_block, write_doc_block
 
 __all__ = ['CENTRE_DEG', 'CYCLES', 'FREQUENCY_SWEEP', 'AMPLITUDE_SWEEP', 'REFERENCES', 'METHODS',
@@ -124,7 +126,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Options of ``dualpam experiment paper``."""
     parser.add_argument('--out', required=True, type=Path, help='output directory (created)')
     parser.add_argument('--repeats', type=int, default=5, help='repeats per reference and method')
-    parser.add_argument('--seed', type=int, default=0,
+    parser.add_argument('--seed', type=seed, default=0,
                         help='batch seed (plant variation and sensor noise of each repeat)')
     parser.add_argument('--no-figures', action='store_true', help='skip the PNG figures')
     add_plant_params_option(parser)
@@ -137,16 +139,16 @@ def run(args: argparse.Namespace) -> int:
         raise CommandError('--repeats must be >= 1')
     check_block(args.doc, DOC_BLOCK)
     params = plant_params_from_args(args)
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
+    out = check_output_dir(args.out)
     t0 = time.perf_counter()
     records = run_protocol(args.repeats, args.seed, params)
     wall = time.perf_counter() - t0
     rows = metrics_rows(records)
-    report.write_metrics_csv(out / 'metrics.csv', rows)
     tables = tables_markdown(rows)
-    (out / 'tables.md').write_text(tables)
-    figures = [] if args.no_figures else write_figures(records, out)
+    with staged_outputs(out) as stage:
+        report.write_metrics_csv(stage / 'metrics.csv', rows)
+        (stage / 'tables.md').write_text(tables)
+        figures = [] if args.no_figures else write_figures(records, stage)
     simulated = float(sum(r.t_s[-1] for r in records))
     print(tables)
     print(f'{len(records)} runs, {simulated:.0f} s simulated in {wall:.1f} s wall')

@@ -26,6 +26,7 @@ from collections.abc import Callable, Mapping
 import numpy as np
 import psutil
 
+from dualpam_control.evaluation.output_files import check_output_dir
 from dualpam_drivers import rig
 from dualpam_drivers.bags.reader import Bag, open_bag
 from dualpam_drivers.bags.writer import BagWriter
@@ -399,6 +400,8 @@ def run(args: argparse.Namespace) -> int:
     if not args.skip_live and not (args.duration_s > 0 and args.rate_hz > 0):
         raise CommandError('--duration-s and --rate-hz must be > 0')
     check_block(args.doc, DOC_BLOCK)
+    if args.out is not None and not args.skip_live:
+        check_output_dir(args.out)
     load_before = os.getloadavg()[0]
     ok = True
     offline_results = {}

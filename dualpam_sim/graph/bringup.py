@@ -50,6 +50,7 @@ from dualpam_sim.graph.run_end import (
     with_exit_codes,
 )
 from dualpam_sim.physics.params_file import add_plant_params_option, load_plant_params
+from dualpam_sim.tools.arguments import seed
 
 if TYPE_CHECKING:
     from dualpam_sim.physics.plant import Plant
@@ -343,7 +344,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument('--duration', type=float, default=0.0, metavar='S',
                         help='seconds of samples to run (simulated time in lockstep); 0 runs '
                              'until Ctrl-C')
-    parser.add_argument('--seed', type=int, default=0, help='plant seed')
+    parser.add_argument('--seed', type=seed, default=0, help='plant seed')
     parser.add_argument('--method', choices=tuple(m.value for m in Method), default='',
                         help="compensation method; empty: the params file's (pid_af)")
     parser.add_argument('--start-subscribers', type=int, default=0, metavar='N',

@@ -27,6 +27,7 @@ from typing import Sequence
 
 from dualpam_control.core.compensator import Method
 from dualpam_control.core.reference_config import ReferenceConfig
+from dualpam_control.evaluation.output_files import check_output_dir
 from dualpam_control.tools import score
 from dualpam_drivers.errors import CommandError
 from dualpam_drivers.interrupts import run_interruptible
@@ -44,6 +45,7 @@ from dualpam_sim.graph.child_processes import spawn, stop_processes
 from dualpam_sim.graph.params_check import check_graph_parameters
 from dualpam_sim.graph.run_end import EXIT_FAULT, RunEnd, exit_description, stopped_by
 from dualpam_sim.physics.params_file import add_plant_params_option
+from dualpam_sim.tools.arguments import seed
 
 __all__ = ['PLANT_START_DELAY_S', 'RECORDER_CLOSE_S', 'RECORDER_START_S', 'START_SUBSCRIBERS',
            'main_job', 'reference_duration_s']
@@ -124,6 +126,7 @@ def main_job(out: Path, method: str = Method.PID_AF.value, seed: int = 0,
     """
     stop = stop_request()            # Ctrl-C from here on is a stop request, never a traceback
     check_timeout(timeout_s)
+    out = check_output_dir(out)
     bag, score_dir = out / 'bag', out / 'score'
     if bag.exists():
         raise CommandError(f'{bag} exists already; choose another --out')
@@ -173,7 +176,7 @@ def add_arguments(parser) -> None:
                              "DIR/bag, the score in DIR/score")
     parser.add_argument('--method', choices=tuple(m.value for m in Method),
                         default=Method.PID_AF.value, help='compensation method')
-    parser.add_argument('--seed', type=int, default=0, help='plant seed')
+    parser.add_argument('--seed', type=seed, default=0, help='plant seed')
     parser.add_argument('--params-file', action='append', default=[], metavar='YAML',
                         help="ROS parameters file(s) loaded after the package's "
                              "config/dualpam.yaml (the paper's values and reference), "

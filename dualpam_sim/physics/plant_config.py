@@ -13,16 +13,20 @@ from dualpam_drivers.parameters import ParamSpec
 from dualpam_sim.physics.params import PlantParams
 from dualpam_sim.physics.params_file import load_plant_params
 
-__all__ = ['SPECS', 'PlantConfig']
+__all__ = ['SEED_MAX', 'SPECS', 'PlantConfig']
+
+#: Highest plant seed (and repeat index): the largest ROS 2 integer parameter a 32-bit
+#: signed value holds.
+SEED_MAX = 2 ** 31 - 1
 
 SPECS = (
     ParamSpec('sample_rate_hz', rig.SAMPLE_RATE_HZ,
               'Sample rate of the simulated DAQ, Hz (the paper: 500)',
               1.0, 10000.0, read_only=True),
-    ParamSpec('seed', 0, 'Seed of plant variations and sensor noise', 0, 2 ** 31 - 1,
+    ParamSpec('seed', 0, 'Seed of plant variations and sensor noise', 0, SEED_MAX,
               read_only=True),
     ParamSpec('repeat', 0, 'Repeat index: the plant draws from default_rng([seed, repeat]), '
-              'as run `repeat` of dualpam_sim.experiments.closed_loop does', 0, 2 ** 31 - 1,
+              'as run `repeat` of dualpam_sim.experiments.closed_loop does', 0, SEED_MAX,
               read_only=True),
     ParamSpec('lockstep', False, 'Lockstep: publish /clock, step only when answered',
               read_only=True),

@@ -26,6 +26,7 @@ from dualpam_control.evaluation.run_record import RunRecord
 from dualpam_drivers.errors import CommandError
 from dualpam_sim.experiments.closed_loop import Job, simulate_jobs
 from dualpam_sim.experiments.paper import CYCLES, METHODS, REFERENCES, metrics_rows, protocol_jobs
+from dualpam_sim.tools.arguments import seed
 from dualpam_sim.tools.bench_tables import markdown_table, measured_line
 from dualpam_sim.tools.doc_blocks import add_doc_option, check_block, write_doc_block
 
@@ -74,7 +75,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument('--cycles', type=int, default=CYCLES,
                         help="periods played per run (the paper's 7; the first and last are "
                              'not scored, so at least 3)')
-    parser.add_argument('--seed', type=int, default=0, help='batch seed')
+    parser.add_argument('--seed', type=seed, default=0, help='batch seed')
     parser.add_argument('--grouped', action='store_true',
                         help='also time one batch per run duration instead of one masked batch')
     parser.add_argument('--profile', action='store_true',

@@ -4,7 +4,8 @@ Each subcommand lives in the module that owns its work and exposes
 ``add_arguments(parser)`` and ``run(args) -> int``; this file only dispatches, importing a
 subcommand's module when it is asked for, so ``dualpam --help`` stays fast.  Every subcommand
 fails the same way: it raises `dualpam_drivers.errors.CommandError`, and the dispatcher prints
-``dualpam SUBCOMMAND: error: <reason>`` on one line to stderr and exits with code 2.  A
+``dualpam SUBCOMMAND: error: <reason>`` on one line to stderr and exits with code 2, and so
+does an option its parser cannot take (an unknown option, a value of the wrong form).  A
 Ctrl-C that arrives before a command installed its own signal handling (while its modules
 load) ends it with one line and code 130, as a shell reports SIGINT.
 """
@@ -88,10 +89,19 @@ def main(argv=None):
         return EXIT_INTERRUPTED
 
 
+class _Parser(argparse.ArgumentParser):
+    """A subcommand's parser: an option it cannot parse is a `CommandError`, one line
+    (``dualpam sim: error: argument --seed: ...``) like every other refusal, not argparse's
+    usage text and exit."""
+
+    def error(self, message):
+        raise CommandError(message)
+
+
 def _run_subcommand(name, rest):
     module_name, help_ = SUBCOMMANDS[name]
     module = importlib.import_module(module_name)
-    parser = argparse.ArgumentParser(
+    parser = _Parser(
         prog=f'dualpam {name}', description=module.__doc__ or help_,
         formatter_class=argparse.ArgumentDefaultsHelpFormatter)
     module.add_arguments(parser)

@@ -18,10 +18,12 @@ tables also go into the block ``tune`` of that page.
 import argparse
 from pathlib import Path
 
+from dualpam_control.evaluation.output_files import check_output_dir, staged_outputs
 from dualpam_drivers.errors import CommandError
 from dualpam_sim.calibration.evaluators import add_evaluator_options, make_evaluator
 from dualpam_sim.experiments.paper import CYCLES
 from dualpam_sim.physics.params_file import add_plant_params_option, plant_params_from_args
+from dualpam_sim.tools.arguments import seed
 from dualpam_sim.tools.doc_blocks import add_doc_option, check_block, write_doc_block
 from dualpam_sim.tuning import outputs, space
 from dualpam_sim.tuning.problem import HELD_OUT, TuneProblem
@@ -62,7 +64,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="plants per reference (the twin's per-run variation)")
     parser.add_argument('--cycles', type=int, default=CYCLES,
                         help='periods per protocol sinusoid (the first and last not scored)')
-    parser.add_argument('--seed', type=int, default=0, help='seed of the runs and of CMA-ES')
+    parser.add_argument('--seed', type=seed, default=0, help='seed of the runs and of CMA-ES')
     parser.add_argument('--with-gains', action='store_true',
                         help='also tune K_ff and K_P(0) (paper Table I)')
     add_evaluator_options(parser)
@@ -80,8 +82,7 @@ def run(args: argparse.Namespace, problem: TuneProblem | None = None,
     ranges, built = build_problem(args)
     problem = built if problem is None else problem
     check_block(args.doc, DOC_BLOCK)
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
+    out = check_output_dir(args.out)
     print(f'dualpam tune: {len(ranges)} parameters, {len(problem.protocol)} references x '
           f'{problem.repeats} plants, {len(problem.stability)} stability references, '
           f'budget {args.evals} evaluations')
@@ -96,14 +97,17 @@ def run(args: argparse.Namespace, problem: TuneProblem | None = None,
                    f'{problem.seed} (held out: seed {held.seed}); tuned by CMA-ES, '
                    f'{len(ranges)} parameters.')
     tables = outputs.tables_markdown(result, protocol, held_out, description)
-    (out / 'tables.md').write_text('# dualpam tune: tuned (paper parameters)\n\n' + tables)
-    yaml_path = outputs.write_params_yaml(
-        out / 'tuned.yaml', result.names, result.best,
-        f'dualpam tune: mean protocol RMSE {result.best_cost:.4f} deg '
-        f'(paper {result.start_cost:.4f} deg).\nLoad with --params-file or ros2 param load.')
-    figure = outputs.write_convergence(out, result)
+    with staged_outputs(out) as stage:
+        (stage / 'tables.md').write_text('# dualpam tune: tuned (paper parameters)\n\n'
+                                         + tables)
+        yaml_path = outputs.write_params_yaml(
+            stage / 'tuned.yaml', result.names, result.best,
+            f'dualpam tune: mean protocol RMSE {result.best_cost:.4f} deg '
+            f'(paper {result.start_cost:.4f} deg).\nLoad with --params-file or ros2 param '
+            'load.')
+        figure = outputs.write_convergence(stage, result)
     print(tables)
-    print(f'params: {yaml_path}')
-    print(f'figure: {figure}')
+    print(f'params: {out / yaml_path.name}')
+    print(f'figure: {out / figure.name}')
     write_doc_block(args.doc, DOC_BLOCK, tables)
     return 0

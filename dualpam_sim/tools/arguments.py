@@ -1,0 +1,19 @@
+"""argparse types shared by the ``dualpam`` subcommands' options."""
+import argparse
+
+from dualpam_sim.physics.plant_config import SEED_MAX
+
+__all__ = ['seed']
+
+
+def seed(text: str) -> int:
+    """``--seed`` `text` as an int within 0 .. `SEED_MAX`, the plant node's ``seed`` range (a
+    seed every command takes, so a run of ``dualpam experiment`` can be repeated on the
+    graph)."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f'not an integer: {text!r}') from None
+    if not 0 <= value <= SEED_MAX:
+        raise argparse.ArgumentTypeError(f'{value} is not within 0 .. {SEED_MAX}')
+    return value
