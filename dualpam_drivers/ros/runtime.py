@@ -22,6 +22,7 @@ Teardown: both detach the DDS participant's discovery listener before the nodes 
 ever when a peer's endpoint came or went at that moment, as when a whole graph stops at once.
 """
 import collections
+import contextlib
 import sys
 import time
 from collections.abc import Callable, Iterable, Sequence
@@ -57,8 +58,18 @@ DIAGNOSTICS_PERIOD_S = 1.0
 
 
 def make_executor(kind: str, context: Context) -> Executor:
-    """An executor of `kind` (see `EXECUTORS`) for `context`."""
+    """An executor of `kind` (see `EXECUTORS`) for `context`.
+
+    An `EventsExecutor` enables `faulthandler` on ``sys.stderr``, which needs a file
+    descriptor; where ``sys.stderr`` has none (pytest's ``capsys``, a notebook), the
+    process's own stderr (fd 2) takes its crash dumps instead of the executor failing.
+    """
     if kind == 'events':
+        try:
+            sys.stderr.fileno()
+        except (AttributeError, OSError, ValueError):    # io.UnsupportedOperation
+            with contextlib.redirect_stderr(sys.__stderr__):
+                return EventsExecutor(context=context)
         return EventsExecutor(context=context)
     if kind == 'single':
         return SingleThreadedExecutor(context=context)
