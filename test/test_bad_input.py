@@ -256,6 +256,38 @@ def test_every_command_refuses_a_negative_seed_before_it_starts(name, tmp_path, 
     assert sorted(p.name for p in tmp_path.iterdir()) == ['table.csv']
 
 
+WORKERS = sorted(name for name in cli.SUBCOMMANDS
+                 if '--workers' in _parser_of(name)._option_string_actions)
+
+
+@pytest.mark.parametrize('name', WORKERS)
+@pytest.mark.parametrize('workers, why', [('0', '0 is not a positive integer'),
+                                          ('-1', '-1 is not a positive integer'),
+                                          ('two', "not an integer: 'two'")])
+def test_every_command_refuses_a_bad_worker_count_before_it_starts(name, workers, why,
+                                                                   tmp_path, monkeypatch):
+    """Refused by the parser: nothing printed on stdout (no heading), nothing written."""
+    assert WORKERS == ['bench calibrate', 'calibrate', 'tune']
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / 'table.csv').write_text('unread')
+    needed = {'calibrate': ['--targets', 'table.csv', '--out', 'o'],
+              'tune': ['--method', 'pid_af', '--out', 'o']}
+    rc, stdout, err = run_cli([*name.split(), *needed.get(name, []), '--workers', workers])
+    assert why in assert_one_error_line(rc, err, f'dualpam {name}', ['--workers'])
+    assert stdout == ''
+    assert sorted(p.name for p in tmp_path.iterdir()) == ['table.csv']
+
+
+@pytest.mark.parametrize('depth', ['0', '-1'])
+def test_bench_record_refuses_a_publisher_depth_below_one(depth, tmp_path, monkeypatch):
+    """A keep-last depth DDS cannot take was a traceback in the publishers' process."""
+    monkeypatch.chdir(tmp_path)
+    rc, stdout, err = run_cli(['bench', 'record', '--publisher-depth', depth, '--out', 'o'])
+    assert 'is not a positive integer' in assert_one_error_line(
+        rc, err, 'dualpam bench record', ['--publisher-depth'])
+    assert stdout == '' and list(tmp_path.iterdir()) == []
+
+
 def test_demo_out_at_an_existing_file_is_refused_untouched(tmp_path, no_simulation):
     target = tmp_path / 'taken'
     target.write_text('keep me')

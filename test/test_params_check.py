@@ -15,14 +15,17 @@ import sys
 
 import pytest
 import yaml
+from rclpy.parameter import Parameter
 
 from dualpam_control.nodes.position_loop import PositionLoopNode
 from dualpam_drivers.errors import CommandError
+from dualpam_drivers.nodes.daq_driver import DaqDriverNode
 from dualpam_drivers.ros.teardown import destroy_nodes
 from dualpam_sim.graph.bringup import GraphOptions, default_params_file, driver_vent_v
 from dualpam_sim.graph.fifo_priority import check_fifo_permitted, rt_priority
 from dualpam_sim.graph.main_job import reference_duration_s
 from dualpam_sim.graph.params_check import (
+    RCLPY_PARAMETERS,
     check_graph_parameters,
     check_node_values,
     check_params_file,
@@ -96,6 +99,26 @@ def test_the_rig_parameters_count_only_with_the_contec_backend():
     """The simulated driver declares no rig.* parameter, so it ignores them, as here."""
     values = check_node_values('daq_driver', {'rig.clock_timeout_samples': 1})
     assert 'rig.clock_timeout_samples' not in values
+
+
+@pytest.mark.parametrize('backend', ['sim', 'contec'])
+def test_the_check_knows_what_the_real_driver_declares_with_each_backend(backend, board,
+                                                                         context):
+    """The driver node (on the fake libcaio for ``contec``), given the same values: it
+    declares exactly the names the check fills in, with the values the check resolves."""
+    given = {'backend': backend, 'watchdog_samples': 20, 'rig.library': str(board.library),
+             'rig.guardian': False, 'rig.angle_source': 'ai', 'rig.angle_cal_raw_2': 4.5,
+             'rig.clock_timeout_samples': 700}
+    checked = check_node_values('daq_driver', given)
+    assert ('rig.clock_timeout_samples' in checked) == (backend == 'contec')
+    node = DaqDriverNode(context=context, namespace='/params_check',
+                         parameter_overrides=[Parameter(k, value=v) for k, v in given.items()])
+    try:
+        declared = {name: p.value for name, p in node.get_parameters_by_prefix('').items()
+                    if name not in RCLPY_PARAMETERS}
+    finally:
+        destroy_nodes([node])
+    assert declared == checked
 
 
 def test_unknown_names_are_the_ones_no_node_of_the_graph_declares():

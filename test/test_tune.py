@@ -104,7 +104,7 @@ def test_command_end_to_end_and_the_yaml_loads_into_the_node(tmp_path, capsys, c
 @pytest.mark.parametrize('argv, reason', [
     (['--method', 'pid'], 'only pid_af has an adaptive law to tune'),
     (['--evals', '1'], '--evals must be >= 2'),
-    (['--workers', '0'], '--workers must be a positive integer'),
+    (['--workers', '0'], 'argument --workers: 0 is not a positive integer'),
 ])
 def test_bad_options_are_one_line_and_exit_2(tmp_path, capsys, argv, reason):
     code = cli.main(['tune', '--out', str(tmp_path / 'o'), '--evals', '2', '--cycles', '3']

@@ -21,6 +21,7 @@ from dualpam_sim.calibration.problems import TableProblem
 from dualpam_sim.calibration.targets import FITTED_METRICS, TargetRow
 from dualpam_sim.experiments.paper_figures import METRICS, PAPER_TABLES
 from dualpam_sim.physics.params import PlantParams
+from dualpam_sim.tools.arguments import positive_int
 
 __all__ = ['GOAL_CALIBRATION_S', 'paper_targets', 'default_fit_evaluations', 'add_arguments',
            'run']
@@ -52,7 +53,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Options of ``dualpam bench calibrate``."""
     parser.add_argument('--evaluations', type=int, default=None,
                         help='evaluations to time (default: two per worker)')
-    parser.add_argument('--workers', type=int, default=default_workers(),
+    parser.add_argument('--workers', type=positive_int, default=default_workers(),
                         help='local worker processes')
     parser.add_argument('--ray', metavar='ADDRESS', default=None,
                         help='evaluate on a Ray cluster instead (ray.init address)')

@@ -19,6 +19,7 @@ from typing import Sequence
 import numpy as np
 
 from dualpam_drivers.errors import CommandError
+from dualpam_sim.tools.arguments import positive_int
 
 __all__ = ['CONNECT_TIMEOUT_S', 'LocalEvaluator', 'RayEvaluator', 'add_evaluator_options',
            'default_workers', 'make_evaluator']
@@ -34,7 +35,7 @@ def default_workers() -> int:
 
 def add_evaluator_options(parser: argparse.ArgumentParser) -> None:
     """``--workers N`` and ``--ray ADDRESS``: where the evaluations run (`make_evaluator`)."""
-    parser.add_argument('--workers', type=int, default=default_workers(),
+    parser.add_argument('--workers', type=positive_int, default=default_workers(),
                         help='local worker processes for the evaluations (default: one per '
                              'core)')
     parser.add_argument('--ray', metavar='ADDRESS', default=None,

@@ -34,6 +34,7 @@ from dualpam_drivers.errors import CommandError
 from dualpam_drivers.ros import wire
 from dualpam_sim.graph.bringup import GraphOptions, ProcessGraph
 from dualpam_sim.graph.node_table import NODES
+from dualpam_sim.tools.arguments import positive_int
 from dualpam_sim.tools.bench_tables import markdown_table, measured_line
 from dualpam_sim.tools.doc_blocks import add_doc_option, check_block, write_doc_block
 
@@ -322,7 +323,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument('--graph', action='store_true',
                         help='run the simulated graph (one process per node, real time) beside '
                              'the recorder; then no synthetic publishers unless --synthetic')
-    parser.add_argument('--publisher-depth', type=int, default=10,
+    parser.add_argument('--publisher-depth', type=positive_int, default=10,
                         help='keep-last depth of the synthetic publishers (the graph: 10)')
     parser.add_argument('--synthetic', action='store_true',
                         help='publish the synthetic topics even with --graph')

@@ -3,7 +3,7 @@ import argparse
 
 from dualpam_sim.physics.plant_config import SEED_MAX
 
-__all__ = ['seed']
+__all__ = ['positive_int', 'seed']
 
 
 def seed(text: str) -> int:
@@ -16,4 +16,15 @@ def seed(text: str) -> int:
         raise argparse.ArgumentTypeError(f'not an integer: {text!r}') from None
     if not 0 <= value <= SEED_MAX:
         raise argparse.ArgumentTypeError(f'{value} is not within 0 .. {SEED_MAX}')
+    return value
+
+
+def positive_int(text: str) -> int:
+    """An int >= 1 (a count of workers), refused by the parser, before a command starts."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f'not an integer: {text!r}') from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f'{value} is not a positive integer')
     return value
