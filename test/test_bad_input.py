@@ -224,6 +224,21 @@ def test_demo_refuses_bad_options(tmp_path, no_simulation, options, why):
     assert not (tmp_path / 'out').exists()
 
 
+@pytest.mark.parametrize('argv, why', [
+    (['bench'], "'dualpam bench' needs a subcommand: bench protocol, bench graph"),
+    (['experiment', '--out', 'o'], "'dualpam experiment' needs a subcommand: experiment paper"),
+    (['experiment', 'papper'], "unknown subcommand 'experiment papper' (choose from "
+                               'experiment paper, experiment demo'),
+    (['simulate'], "unknown subcommand 'simulate' (choose from bench calibrate"),
+    (['--version'], "unknown option '--version'"),
+])
+def test_a_command_line_that_names_no_subcommand_is_one_line(argv, why, tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    rc, stdout, err = run_cli(argv)
+    assert why in assert_one_error_line(rc, err, 'dualpam', [argv[0]])
+    assert stdout == '' and list(tmp_path.iterdir()) == []
+
+
 def _parser_of(name):
     module = importlib.import_module(cli.SUBCOMMANDS[name][0])
     parser = argparse.ArgumentParser()

@@ -99,6 +99,17 @@ def test_each_subcommand_has_help(name):
     assert out.stdout.startswith(f'usage: dualpam {name}')
 
 
+@pytest.mark.parametrize('group', ['bench', 'experiment'])
+def test_a_group_s_help_lists_its_subcommands(group):
+    from dualpam_sim.tools.cli import SUBCOMMANDS
+    out = subprocess.run([sys.executable, '-m', 'dualpam_sim.tools.cli', group, '--help'],
+                         capture_output=True, text=True)
+    assert out.returncode == 0, out.stderr
+    rows = out.stdout.split('subcommands:\n', 1)[1].splitlines()
+    assert [row.split('  ')[1] for row in rows] == [n for n in SUBCOMMANDS
+                                                   if n.startswith(f'{group} ')]
+
+
 def test_installed_commands_find_the_params_file_without_sourcing(tmp_path):
     """The venv's dualpam works without AMENT_PREFIX_PATH: the share dir is beside sys.prefix."""
     env = {k: v for k, v in os.environ.items() if k != 'AMENT_PREFIX_PATH'}

@@ -6,8 +6,11 @@ subcommand's module when it is asked for, so ``dualpam --help`` stays fast.  Eve
 fails the same way: it raises `dualpam_drivers.errors.CommandError`, and the dispatcher prints
 ``dualpam SUBCOMMAND: error: <reason>`` on one line to stderr and exits with code 2, and so
 does an option its parser cannot take (an unknown option, a value of the wrong form).  A
-Ctrl-C that arrives before a command installed its own signal handling (while its modules
-load) ends it with one line and code 130, as a shell reports SIGINT.
+command line it cannot dispatch (an unknown subcommand, a group's word alone: ``dualpam
+bench``) is one line ``dualpam: error: ...``, exit code 2; ``dualpam bench --help`` lists the
+group's subcommands.  A Ctrl-C that arrives before a command installed its own signal
+handling (while its modules load) ends it with one line and code 130, as a shell reports
+SIGINT.
 """
 import argparse
 import importlib
@@ -54,31 +57,67 @@ SUBCOMMANDS = {
 }
 
 
+def _listing(names) -> str:
+    width = max(map(len, names))
+    return '\n'.join(f'  {name:<{width}}  {SUBCOMMANDS[name][1]}' for name in names)
+
+
 def _top_parser():
     parser = argparse.ArgumentParser(
         prog='dualpam',
         description='Adaptforward control of a dual-PAM soft bending actuator. '
                     "Run 'dualpam SUBCOMMAND --help' for a subcommand's options, units and "
-                    'defaults.')
-    width = max(map(len, SUBCOMMANDS))
-    lines = [f'  {name:<{width}}  {help_}' for name, (_, help_) in SUBCOMMANDS.items()]
-    parser.epilog = 'subcommands:\n' + '\n'.join(lines)
-    parser.formatter_class = argparse.RawDescriptionHelpFormatter
+                    'defaults.',
+        epilog='subcommands:\n' + _listing(list(SUBCOMMANDS)),
+        formatter_class=argparse.RawDescriptionHelpFormatter)
     return parser
+
+
+def _group(word: str) -> list:
+    """The two-word subcommands that begin with `word` (``bench`` -> ``bench graph``, ...)."""
+    return [name for name in SUBCOMMANDS if name.startswith(f'{word} ')]
+
+
+def _resolve(argv: list) -> tuple:
+    """``(name, rest)`` of a command line, the subcommand's name one or two words long.
+
+    Raises
+    ------
+    CommandError
+        For a group's word alone (``dualpam bench``) or an unknown subcommand.
+    """
+    name, rest = argv[0], argv[1:]
+    if rest and f'{name} {rest[0]}' in SUBCOMMANDS:  # two-word subcommands: 'bench graph'
+        return f'{name} {rest[0]}', rest[1:]
+    if name in SUBCOMMANDS:
+        return name, rest
+    if name.startswith('-'):
+        raise CommandError(f"unknown option '{name}' ('dualpam --help' lists the subcommands)")
+    group = _group(name)
+    if group and rest and not rest[0].startswith('-'):
+        raise CommandError(f"unknown subcommand '{name} {rest[0]}' (choose from "
+                           f"{', '.join(group)})")
+    if group:
+        raise CommandError(f"'dualpam {name}' needs a subcommand: {', '.join(group)}")
+    raise CommandError(f"unknown subcommand '{name}' (choose from "
+                       f"{', '.join(sorted(SUBCOMMANDS))})")
 
 
 def main(argv=None):
     """Run ``dualpam SUBCOMMAND [ARGS]``; returns the process exit code."""
     argv = list(sys.argv[1:] if argv is None else argv)
-    top = _top_parser()
-    if not argv or argv[0].startswith('-'):
-        top.parse_args(argv or ['--help'])
-        top.error('a subcommand is required')
-    name, rest = argv[0], argv[1:]
-    if rest and f'{name} {rest[0]}' in SUBCOMMANDS:  # two-word subcommands: 'bench graph'
-        name, rest = f'{name} {rest[0]}', rest[1:]
-    if name not in SUBCOMMANDS:
-        top.error(f"unknown subcommand '{name}' (choose from {', '.join(sorted(SUBCOMMANDS))})")
+    if not argv or argv[0] in ('-h', '--help'):
+        _top_parser().print_help()
+        return 0
+    if argv[0] not in SUBCOMMANDS and argv[1:2] in (['-h'], ['--help']) and _group(argv[0]):
+        print(f'usage: dualpam {argv[0]} SUBCOMMAND ...\n\nsubcommands:\n'
+              f'{_listing(_group(argv[0]))}')
+        return 0
+    try:
+        name, rest = _resolve(argv)
+    except CommandError as exc:
+        print(f'dualpam: error: {exc}', file=sys.stderr)
+        return EXIT_USAGE
     try:
         return _run_subcommand(name, rest)
     except CommandError as exc:
