@@ -16,6 +16,10 @@ was caught is reported as the interruption, never as bad data.  A library that s
 exception outright cannot hide it either: `raise_if_interrupted` raises it again, and a
 command calls it before it commits its outputs
 (`dualpam_control.evaluation.output_files.staged_outputs` does).
+
+Code that a signal must not cut in half (a worker process half started: its pipe closed
+before it read its task, the pool's thread not yet running when the pool is shut down) runs
+in a `deferred` block: a signal caught there is raised when the block ends.
 """
 import signal
 import sys
@@ -25,13 +29,15 @@ from contextlib import contextmanager
 
 from dualpam_drivers.errors import CommandError
 
-__all__ = ['INTERRUPT_SIGNALS', 'Interrupted', 'interruptible', 'raise_if_interrupted',
-           'run_interruptible']
+__all__ = ['INTERRUPT_SIGNALS', 'Interrupted', 'deferred', 'interruptible',
+           'raise_if_interrupted', 'run_interruptible']
 
 #: The signals that interrupt a command.
 INTERRUPT_SIGNALS = (signal.SIGINT, signal.SIGTERM)
 #: Signals caught by the innermost `interruptible` block (None outside any).
 _caught: list | None = None
+#: How many `deferred` blocks are open: while any is, a signal is caught but not raised.
+_deferring = 0
 
 
 class Interrupted(KeyboardInterrupt):
@@ -71,7 +77,8 @@ def interruptible() -> Iterator[None]:
     def handler(signum, _frame):
         if not caught:           # later signals: let the cleanup of the first one finish
             caught.append(signum)
-            raise Interrupted(signum)
+            if not _deferring:
+                raise Interrupted(signum)
 
     previous = {sig: signal.signal(sig, handler) for sig in INTERRUPT_SIGNALS}
     _caught = caught
@@ -85,6 +92,23 @@ def interruptible() -> Iterator[None]:
         _caught = outer
         for sig, old in previous.items():
             signal.signal(sig, old)
+
+
+@contextmanager
+def deferred() -> Iterator[None]:
+    """Hold an interruption until the block ends, then raise it (`Interrupted`).
+
+    The signal is still caught at once (later ones are ignored as usual); only the raise
+    waits.  Blocks nest; outside any `interruptible` block this does nothing.
+    """
+    global _deferring
+    _deferring += 1
+    try:
+        yield
+    finally:
+        _deferring -= 1
+    if not _deferring:
+        raise_if_interrupted()
 
 
 def raise_if_interrupted() -> None:

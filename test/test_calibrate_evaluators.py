@@ -1,11 +1,18 @@
 """The parallel evaluations of a calibration give what one evaluation in this process gives:
-two local worker processes, and a Ray instance started on this machine (``--ray local``)."""
+two local worker processes, and a Ray instance started on this machine (``--ray local``).
+An interruption stops the local workers at once (a command killed outright:
+test_stopped_commands.py)."""
+import os
+import signal
 import threading
+import time
 
 import numpy as np
+import psutil
 import pytest
 
 from dualpam_drivers.errors import CommandError
+from dualpam_drivers.interrupts import Interrupted, interruptible
 from dualpam_sim.calibration import parameters
 from dualpam_sim.calibration.bag_runs import RecordedRun
 from dualpam_sim.calibration.evaluators import LocalEvaluator, make_evaluator
@@ -75,3 +82,29 @@ def test_bad_workers_are_one_line(problem_and_sets):
 def test_an_address_nothing_listens_on_is_refused_at_once(problem_and_sets, address, reason):
     with pytest.raises(CommandError, match=reason.replace('.', r'\.')):
         make_evaluator(problem_and_sets[0], workers=1, ray_address=address)
+
+
+class _Slow:
+    """A problem whose evaluation takes a minute (a fit's evaluation still running)."""
+
+    def residuals(self, values):
+        time.sleep(60.0)
+        return [float(v) for v in values]
+
+
+def _workers(pid):
+    """The pool's worker processes among the children of process `pid`."""
+    return [c for c in psutil.Process(pid).children()
+            if any('spawn_main' in a for a in c.cmdline())]
+
+
+def test_an_interruption_stops_the_workers_at_once():
+    """SIGTERM while two evaluations run: the block ends without waiting for them."""
+    timer = threading.Timer(3.0, os.kill, (os.getpid(), signal.SIGTERM))
+    t0 = time.monotonic()
+    with pytest.raises(Interrupted):
+        with interruptible(), LocalEvaluator(_Slow(), workers=2) as evaluator:
+            timer.start()
+            evaluator.map([[1.0], [2.0]])
+    assert time.monotonic() - t0 < 45.0              # not the evaluations' 60 s
+    assert _workers(os.getpid()) == []

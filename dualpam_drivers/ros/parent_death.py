@@ -11,24 +11,12 @@ semantics; the supervising commands of dualpam set the same request on their chi
 
 No rclpy here: this module is imported before rclpy is.
 """
-import ctypes
-import ctypes.util
 import os
-import signal
 from collections.abc import Sequence
 
-__all__ = ['follow_ros2_run', 'is_ros2_run', 'sigterm_on_parent_death']
+from dualpam_drivers.process_death import end_with_parent
 
-_PR_SET_PDEATHSIG = 1
-_LIBC = ctypes.CDLL(ctypes.util.find_library('c'), use_errno=True)
-
-
-def sigterm_on_parent_death() -> None:
-    """Have the kernel send this process SIGTERM when its parent (thread) dies.
-
-    Safe between fork and exec (a ``preexec_fn``): one system call, no allocation.
-    """
-    _LIBC.prctl(_PR_SET_PDEATHSIG, int(signal.SIGTERM), 0, 0, 0)
+__all__ = ['follow_ros2_run', 'is_ros2_run']
 
 
 def is_ros2_run(argv: Sequence[str]) -> bool:
@@ -57,7 +45,5 @@ def follow_ros2_run() -> bool:
     parent = os.getppid()
     if not is_ros2_run(_command_line(parent)):
         return False
-    sigterm_on_parent_death()
-    if os.getppid() != parent:                   # it died before the request took effect
-        os.kill(os.getpid(), signal.SIGTERM)
+    end_with_parent(parent)
     return True

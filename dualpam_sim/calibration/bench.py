@@ -15,6 +15,7 @@ import numpy as np
 
 from dualpam_control.core.compensator import Method
 from dualpam_drivers.errors import CommandError
+from dualpam_drivers.interrupts import run_interruptible
 from dualpam_sim.calibration import parameters
 from dualpam_sim.calibration.evaluators import default_workers, make_evaluator
 from dualpam_sim.calibration.problems import TableProblem
@@ -61,11 +62,18 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    """Time the evaluations and print the rates; returns the exit code."""
+    """Time the evaluations and print the rates; returns the exit code (130/143 when
+    interrupted by SIGINT/SIGTERM, the workers stopped)."""
     if args.repeats < 1 or (args.evaluations is not None and args.evaluations < 1):
         raise CommandError('--repeats and --evaluations must be >= 1')
     rows = parameters.parse_names(parameters.DEFAULT_NAMES)
     problem = TableProblem(paper_targets(), rows, PlantParams(), args.repeats, 0)
+    return run_interruptible('dualpam bench calibrate', lambda: _measure(args, rows, problem),
+                             left='nothing measured')
+
+
+def _measure(args: argparse.Namespace, rows, problem: TableProblem) -> int:
+    """The work of `run` once the options are checked."""
     with make_evaluator(problem, args.workers, args.ray) as evaluator:
         n = args.evaluations or 2 * evaluator.workers
         unit = np.random.default_rng(0).uniform(0.3, 0.7, (n, len(rows)))

@@ -29,6 +29,7 @@ import numpy as np
 
 from dualpam_control.evaluation.output_files import check_output_dir, staged_outputs
 from dualpam_drivers.errors import CommandError
+from dualpam_drivers.interrupts import run_interruptible
 from dualpam_sim.calibration import outputs, parameters
 from dualpam_sim.calibration.bag_runs import read_recorded_run
 from dualpam_sim.calibration.evaluators import add_evaluator_options, make_evaluator
@@ -149,13 +150,19 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    """Fit, write the outputs, print a summary; returns the exit code."""
+    """Fit, write the outputs, print a summary; returns the exit code (130/143 when
+    interrupted by SIGINT/SIGTERM: no output written, the workers stopped)."""
     if min(args.cma_evals, args.lsq_steps) < 0 or args.rounds < 1:
         raise CommandError('--cma-evals and --lsq-steps must be >= 0 and --rounds >= 1')
     problem = build_problem(args)
     out = check_output_dir(args.out)
     kind = f'{len(problem.targets)} target rows' if args.targets else f'{len(args.bags)} bag(s)'
     print(f'dualpam calibrate: {kind}; fitting ' + ', '.join(r.name for r in problem.rows))
+    return run_interruptible('dualpam calibrate', lambda: _fit_and_write(args, problem, out))
+
+
+def _fit_and_write(args: argparse.Namespace, problem, out: Path) -> int:
+    """The work of `run` once the input is checked."""
     t0 = time.perf_counter()
     with make_evaluator(problem, args.workers, args.ray) as evaluator:
         print(f'evaluations on {evaluator.workers} worker(s)'

@@ -8,10 +8,17 @@ a Ray cluster through Ray's standard client (``ray.init(address=...)``): start o
 ``ray get-auth-token --generate`` (once) and ``ray start --head --num-cpus 2``, and pass
 ``--ray auto`` (or the head's ``ray://HOST:10001`` or ``HOST:6379`` address; ``local`` starts a
 Ray instance in this process for the run); dualpam must be installed on every node.
+
+Local workers never outlive the command: SIGINT is the command's to handle (a Ctrl-C reaches
+the whole process group), a command that leaves the evaluator's block by an exception (an
+interruption, `dualpam_drivers.interrupts`) stops them at once, and a command killed outright
+takes them with it (SIGTERM on the parent's death): a worker left behind would wait on its
+queue for good.
 """
 import argparse
 import multiprocessing
 import os
+import signal
 import socket
 from concurrent.futures import ProcessPoolExecutor
 from typing import Sequence
@@ -19,6 +26,8 @@ from typing import Sequence
 import numpy as np
 
 from dualpam_drivers.errors import CommandError
+from dualpam_drivers.interrupts import deferred
+from dualpam_drivers.process_death import end_with_parent
 from dualpam_sim.tools.arguments import positive_int
 
 __all__ = ['CONNECT_TIMEOUT_S', 'LocalEvaluator', 'RayEvaluator', 'add_evaluator_options',
@@ -48,6 +57,12 @@ def _evaluate(problem, values):
     return np.asarray(problem.residuals(values), dtype=float)
 
 
+def _worker_init() -> None:
+    """A local worker: SIGINT ignored, SIGTERM when the command dies."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    end_with_parent(multiprocessing.parent_process().pid)
+
+
 class LocalEvaluator:
     """Evaluate in `workers` local processes (in this process when `workers` is 1).
 
@@ -62,27 +77,33 @@ class LocalEvaluator:
         self.problem = problem
         self.workers = int(workers)
         self._pool = (ProcessPoolExecutor(self.workers,
-                                          mp_context=multiprocessing.get_context('spawn'))
+                                          mp_context=multiprocessing.get_context('spawn'),
+                                          initializer=_worker_init)
                       if self.workers > 1 else None)
 
     def map(self, value_sets: Sequence[Sequence[float]]) -> list[np.ndarray]:
         """Residuals of each parameter set, in order."""
         if self._pool is None:
             return [_evaluate(self.problem, v) for v in value_sets]
-        futures = [self._pool.submit(_evaluate, self.problem, list(v)) for v in value_sets]
+        with deferred():     # a signal must not cut a worker's start or the pool's thread
+            futures = [self._pool.submit(_evaluate, self.problem, list(v)) for v in value_sets]
         return [f.result() for f in futures]
 
-    def close(self) -> None:
-        """Stop the worker processes."""
+    def close(self, now: bool = False) -> None:
+        """Stop the worker processes: after their running evaluations, or with `now` at once
+        (SIGTERM to each)."""
         if self._pool is not None:
+            if now:       # Python 3.14 has ProcessPoolExecutor.terminate_workers() for this
+                for process in list(self._pool._processes.values()):
+                    process.terminate()
             self._pool.shutdown(cancel_futures=True)
             self._pool = None
 
     def __enter__(self):
         return self
 
-    def __exit__(self, *exc):
-        self.close()
+    def __exit__(self, exc_type, *_exc):
+        self.close(now=exc_type is not None)
 
 
 #: How long `RayEvaluator` waits for a TCP connection to a cluster address, s.

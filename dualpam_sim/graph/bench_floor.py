@@ -27,7 +27,7 @@ from sensor_msgs.msg import JointState
 
 from dualpam_drivers.ros import wire
 from dualpam_drivers.ros.runtime import run_nodes
-from dualpam_sim.graph.bench_processes import discard_output, stop_workers
+from dualpam_sim.graph.bench_processes import start_worker, stop_workers
 
 __all__ = ['FloorResult', 'PingNode', 'RelayNode', 'RoundTrip', 'measure_floor',
            'measure_round_trip']
@@ -93,7 +93,7 @@ class PingNode(Node):
 
 def _pair_process(which: str, rate_hz: float, lockstep: bool, counts: dict) -> None:
     """Body of one floor process: ``ping``, ``relay`` or ``both`` nodes; output discarded."""
-    discard_output()
+    start_worker()
     factories = []
     if which in ('ping', 'both'):
         factories.append(lambda ctx: PingNode(rate_hz, lockstep, counts['ping'], context=ctx))

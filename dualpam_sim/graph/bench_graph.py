@@ -49,10 +49,11 @@ from diagnostic_msgs.msg import DiagnosticArray
 
 from dualpam_drivers import rig
 from dualpam_drivers.errors import CommandError
+from dualpam_drivers.interrupts import run_interruptible
 from dualpam_drivers.ros.runtime import diagnostic_values, make_executor
 from dualpam_drivers.ros.teardown import destroy_nodes
 from dualpam_sim.graph.bench_floor import measure_floor, measure_round_trip
-from dualpam_sim.graph.bench_processes import discard_output, stop_workers
+from dualpam_sim.graph.bench_processes import start_worker, stop_workers
 from dualpam_sim.graph.bench_skeleton import SkeletonResult, measure_skeleton
 from dualpam_sim.graph.bringup import GraphOptions, ProcessGraph, run_single_process
 from dualpam_sim.graph.cpu_pinning import add_pin_option, pin_cpus
@@ -326,7 +327,7 @@ def run_separate(probe: DiagnosticsProbe, rate: float, seconds: float, warmup: f
 
 def _single_process_graph(options: GraphOptions) -> None:
     """Body of the single-process graph's own process; its output is discarded."""
-    discard_output()
+    start_worker()
     raise SystemExit(run_single_process(options))
 
 
@@ -584,7 +585,8 @@ def _single_at(results: Mapping, rate: float) -> Mapping | None:
 
 
 def run(args: argparse.Namespace) -> int:
-    """``dualpam bench graph``: measure and print; returns the exit code."""
+    """``dualpam bench graph``: measure and print; returns the exit code (130/143 when
+    interrupted by SIGINT/SIGTERM)."""
     rates = _sweep_rates(args.sweep)
     for name in ('duration', 'rate', 'sweep_duration', 'floor_duration'):
         if not getattr(args, name) > 0:
@@ -596,6 +598,12 @@ def run(args: argparse.Namespace) -> int:
     pin = pin_cpus(args.pin)
     if args.rt_priority:
         check_fifo_permitted(args.rt_priority)
+    return run_interruptible('dualpam bench graph', lambda: _measure_all(args, rates, pin),
+                             left='nothing measured')
+
+
+def _measure_all(args: argparse.Namespace, rates: list, pin: tuple) -> int:
+    """The work of `run` once the options are checked."""
     load_before = os.getloadavg()[0]
     results = {'rate': args.rate, 'duration_s': args.duration, 'sweep': {},
                'sweep_duration_s': args.sweep_duration, 'lockstep': {},

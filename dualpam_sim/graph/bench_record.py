@@ -31,8 +31,11 @@ from dualpam_drivers import rig
 from dualpam_drivers.bags.reader import Bag, open_bag
 from dualpam_drivers.bags.writer import BagWriter
 from dualpam_drivers.errors import CommandError
+from dualpam_drivers.interrupts import run_interruptible
+from dualpam_drivers.process_death import end_with_parent
 from dualpam_drivers.ros import wire
 from dualpam_sim.graph.bringup import GraphOptions, ProcessGraph
+from dualpam_sim.graph.child_processes import spawn
 from dualpam_sim.graph.node_table import NODES
 from dualpam_sim.tools.arguments import positive_int
 from dualpam_sim.tools.bench_tables import markdown_table, measured_line
@@ -125,6 +128,7 @@ def _publisher_process(env: Mapping[str, str], duration_s: float, rate_hz: float
                        started: object, sent: object) -> None:
     """Body of the synthetic publishers' own process: `started` (an Event) is set when they
     publish, `sent` (a Value) receives the count per topic."""
+    end_with_parent(multiprocessing.parent_process().pid)   # a killed benchmark takes it along
     os.environ.update(env)                  # before rclpy starts: the bench's own domain
     sent.value = publish_graph_topics(duration_s, rate_hz, depth, on_start=started.set)
 
@@ -230,14 +234,14 @@ def live(duration_s: float, out_dir: str, synthetic: bool = True, graph: bool = 
         if graph:
             nodes = ProcessGraph(GraphOptions(), env=env, stdout=subprocess.DEVNULL,
                                  stderr=subprocess.DEVNULL)
-        recorder = subprocess.Popen(
+        recorder = spawn(
             [sys.executable, '-m', NODES['recorder'][0], '--ros-args',
              '-p', f'output:={bag_dir}', '-p', 'exclude_regex:=^/(rosout|parameter_events)$'],
             env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
         if synthetic:     # the publishers start once the recorder subscribed to every topic
-            spawn = multiprocessing.get_context('spawn')
-            started, sent = spawn.Event(), spawn.Value('q', -1)
-            publisher = spawn.Process(target=_publisher_process, name='bench-publishers', args=(
+            ctx = multiprocessing.get_context('spawn')
+            started, sent = ctx.Event(), ctx.Value('q', -1)
+            publisher = ctx.Process(target=_publisher_process, name='bench-publishers', args=(
                 child_env, duration_s + warmup_s + 1.0, rate_hz, depth, started, sent))
             publisher.start()
             while not started.wait(0.5):
@@ -395,7 +399,7 @@ def results_markdown(offline_results: Mapping[str, tuple[float, float, int]],
 
 def run(args: argparse.Namespace) -> int:
     """``dualpam bench record``: prints the results; returns the exit code (1: a goal or a
-    message was missed)."""
+    message was missed; 130/143 when interrupted by SIGINT/SIGTERM)."""
     if args.offline_messages < 0:
         raise CommandError(f'--offline-messages must be >= 0, got {args.offline_messages}')
     if not args.skip_live and not (args.duration_s > 0 and args.rate_hz > 0):
@@ -403,6 +407,12 @@ def run(args: argparse.Namespace) -> int:
     check_block(args.doc, DOC_BLOCK)
     if args.out is not None and not args.skip_live:
         check_output_dir(args.out)
+    return run_interruptible('dualpam bench record', lambda: _measure(args),
+                             left='nothing measured')
+
+
+def _measure(args: argparse.Namespace) -> int:
+    """The work of `run` once the options are checked."""
     load_before = os.getloadavg()[0]
     ok = True
     offline_results = {}

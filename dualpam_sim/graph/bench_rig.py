@@ -33,6 +33,7 @@ from std_srvs.srv import Trigger
 
 from dualpam_drivers.daq.rig_config import load_rig_file
 from dualpam_drivers.errors import CommandError
+from dualpam_drivers.interrupts import run_interruptible
 from dualpam_sim.graph import rig_critical
 from dualpam_sim.graph.bench_graph import DiagnosticsProbe
 from dualpam_sim.graph.bringup import DRIVER, ProcessGraph
@@ -205,11 +206,17 @@ def results_markdown(r: dict, command: str, load_before: float) -> str:
 
 
 def run(args: argparse.Namespace) -> int:
-    """``dualpam bench rig``: measure and print; returns the exit code."""
+    """``dualpam bench rig``: measure and print; returns the exit code (130/143 when
+    interrupted by SIGINT/SIGTERM)."""
     for name in ('duration', 'warmup'):
         if not getattr(args, name) > 0:
             raise CommandError(f'--{name} must be > 0, got {getattr(args, name)}')
     check_block(args.doc, DOC_BLOCK)
+    return run_interruptible(PROG, lambda: _measure_and_print(args), left='nothing measured')
+
+
+def _measure_and_print(args: argparse.Namespace) -> int:
+    """The work of `run` once the options are checked."""
     load_before = os.getloadavg()[0]
     print(f'# {PROG}: {args.duration:g} s at 500 Hz on the fake board and the rig emulator '
           f'(load average before: {load_before:.2f} on {os.cpu_count()} cores)', flush=True)

@@ -48,7 +48,7 @@ from dualpam_drivers.ros import wire
 from dualpam_drivers.ros.runtime import run_nodes
 from dualpam_drivers.sampling.latency import AnswerLatency
 from dualpam_drivers.sampling.stamp_pair import StampPair
-from dualpam_sim.graph.bench_processes import discard_output, stop_workers
+from dualpam_sim.graph.bench_processes import start_worker, stop_workers
 from dualpam_sim.graph.cpu_pinning import other_cpus
 from dualpam_sim.graph.node_table import CRITICAL, GRAPH, graph_name
 
@@ -284,7 +284,7 @@ def _skeleton_process(roles: tuple, rate_hz: float, skip: int, window: int, conn
                       cpus: tuple, rt_priority: int) -> None:
     """Body of one skeleton process: nodes `roles`; `conn` (the driver's process only) gets
     the driver's reports; on `cpus` (() for any), at SCHED_FIFO `rt_priority` (0: normal)."""
-    discard_output()
+    start_worker()
     if cpus:                             # before rclpy starts its threads: they inherit these
         os.sched_setaffinity(0, cpus)
     if rt_priority:

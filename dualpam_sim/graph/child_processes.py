@@ -12,7 +12,7 @@ import subprocess
 import time
 from collections.abc import Sequence
 
-from dualpam_drivers.ros.parent_death import sigterm_on_parent_death
+from dualpam_drivers.process_death import sigterm_on_parent_death
 
 __all__ = ['spawn', 'stop_processes']
 

@@ -20,6 +20,7 @@ from pathlib import Path
 
 from dualpam_control.evaluation.output_files import check_output_dir, staged_outputs
 from dualpam_drivers.errors import CommandError
+from dualpam_drivers.interrupts import run_interruptible
 from dualpam_sim.calibration.evaluators import add_evaluator_options, make_evaluator
 from dualpam_sim.experiments.paper import CYCLES
 from dualpam_sim.physics.params_file import add_plant_params_option, plant_params_from_args
@@ -74,7 +75,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace, problem: TuneProblem | None = None,
         held_out: tuple = HELD_OUT) -> int:
-    """Search, validate and write the outputs; returns the exit code.
+    """Search, validate and write the outputs; returns the exit code (130/143 when
+    interrupted by SIGINT/SIGTERM: no output written, the workers stopped).
 
     `problem` replaces the one the options describe (the options still give the ranges), and
     `held_out` ((amplitude deg, period s) pairs) the held-out references.
@@ -86,6 +88,13 @@ def run(args: argparse.Namespace, problem: TuneProblem | None = None,
     print(f'dualpam tune: {len(ranges)} parameters, {len(problem.protocol)} references x '
           f'{problem.repeats} plants, {len(problem.stability)} stability references, '
           f'budget {args.evals} evaluations')
+    return run_interruptible('dualpam tune', lambda: _search_and_write(args, problem, ranges,
+                                                                       held_out, out))
+
+
+def _search_and_write(args: argparse.Namespace, problem: TuneProblem, ranges, held_out: tuple,
+                      out: Path) -> int:
+    """The work of `run` once the input is checked."""
     with make_evaluator(problem, args.workers, args.ray) as evaluator:
         result = search(ranges, evaluator, evals=args.evals, popsize=args.popsize,
                         seed=args.seed)
