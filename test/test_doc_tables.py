@@ -6,6 +6,8 @@ without the block is refused before anything runs.
 """
 import argparse
 import csv
+import importlib
+from pathlib import Path
 
 import pytest
 
@@ -13,6 +15,8 @@ from dualpam_drivers.errors import CommandError
 from dualpam_sim.experiments import characterize, hysteresis_trends
 from dualpam_sim.experiments import demo as experiment_demo
 from dualpam_sim.experiments import paper as experiment_paper
+from dualpam_sim.tools import cli
+from dualpam_sim.tools.doc_blocks import block_names
 
 BEFORE = '# A page\n\nText before the block.\n\n'
 AFTER = '\n\nText after the block.\n'
@@ -125,3 +129,23 @@ def test_characterize_writes_the_trends_with_seven_cycles(tmp_path, capsys):
         cells = [c.strip() for c in line.strip('|').split('|')]
         assert cells[:2] == [f"`{r['trend']}`", 'yes' if r['holds'] == '1' else 'no']
         assert cells[2].split()[0] == f"{float(r['margin']):+.3g}"
+
+
+DOC = Path(__file__).resolve().parent.parent / 'doc'
+
+
+@pytest.mark.parametrize('page', sorted(p.name for p in DOC.glob('*.md')))
+def test_every_generated_block_of_the_manual_holds_its_command_s_output(page):
+    """No block is left with a placeholder, and each names a ``dualpam`` subcommand that
+    exists and takes ``--doc``, so that the page says how to regenerate it."""
+    text = (DOC / page).read_text(encoding='utf-8')
+    for name, command in block_names(text).items():
+        body = text.split(f'GENERATED {name}: {command} -->\n', 1)[1].split(
+            f'<!-- END GENERATED {name} -->', 1)[0]
+        assert body.strip() and not body.startswith('(filled by'), (page, name)
+        words = command.split()
+        sub = ' '.join(words[1:3]) if ' '.join(words[1:3]) in cli.SUBCOMMANDS else words[1]
+        assert words[0] == 'dualpam' and sub in cli.SUBCOMMANDS, (page, name, command)
+        parser = argparse.ArgumentParser()
+        importlib.import_module(cli.SUBCOMMANDS[sub][0]).add_arguments(parser)
+        assert '--doc' in parser._option_string_actions, (page, name, command)
