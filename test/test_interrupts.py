@@ -48,9 +48,13 @@ def test_a_second_signal_is_ignored_while_the_first_one_is_cleaned_up():
 
 
 def test_outside_an_interruptible_block_deferred_changes_nothing():
+    with pytest.raises(Interrupted):
+        with interruptible():
+            os.kill(os.getpid(), signal.SIGTERM)
+    before = [signal.getsignal(s) for s in (signal.SIGINT, signal.SIGTERM)]
     with deferred():
-        pass
-    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
+        pass                             # that interruption is over: nothing is raised here
+    assert [signal.getsignal(s) for s in (signal.SIGINT, signal.SIGTERM)] == before
 
 
 def test_run_interruptible_says_what_stopped_it_in_one_line(capsys):
