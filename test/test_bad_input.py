@@ -348,15 +348,26 @@ def test_every_command_refuses_an_out_that_is_a_file_untouched(name, tmp_path, m
     ('characterize', 'dualpam_sim.experiments.characterize', 'run_protocols'),
     ('tune', 'dualpam_sim.tuning.command', 'search'),
 ], ids=lambda v: v if ' ' in v or v in ('characterize', 'tune') else None)
-def test_a_command_interrupted_at_its_work_writes_nothing(name, module, work, tmp_path,
+@pytest.mark.parametrize('sig', [signal.SIGINT, signal.SIGTERM], ids=['SIGINT', 'SIGTERM'])
+def test_a_command_interrupted_at_its_work_writes_nothing(name, module, work, sig, tmp_path,
                                                            monkeypatch):
-    """Ctrl-C while the command simulates: its outputs are written only once it is done."""
+    """Ctrl-C or SIGTERM while the command simulates: one line, 130 or 143, and its outputs
+    are written only once it is done."""
     def interrupted(*_args, **_kwargs):
-        raise KeyboardInterrupt
+        os.kill(os.getpid(), sig)
+        raise AssertionError(f'{sig.name} did not interrupt the command')
+    def unhandled(signum, _frame):          # a command without its own handling fails here
+        raise AssertionError(f'{signal.Signals(signum).name} reached the default handler')
+
     monkeypatch.setattr(importlib.import_module(module), work, interrupted)
-    rc, _, err = run_cli([*name.split(), *NEEDED.get(name, []), '--out',
-                          str(tmp_path / 'out')])
-    assert (rc, err) == (130, f'dualpam {name}: interrupted\n')
+    previous = signal.signal(signal.SIGTERM, unhandled)
+    try:
+        rc, _, err = run_cli([*name.split(), *NEEDED.get(name, []), '--out',
+                              str(tmp_path / 'out')])
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+    assert (rc, err) == (128 + sig, f'dualpam {name}: interrupted by {sig.name}; no output '
+                                    'written\n')
     assert not (tmp_path / 'out').exists()
 
 

@@ -43,6 +43,7 @@ from dualpam_control.evaluation.reference_info import describe_reference
 from dualpam_control.evaluation.run_record import RunRecord
 from dualpam_drivers.daq import analog_scaling as scaling
 from dualpam_drivers.errors import CommandError
+from dualpam_drivers.interrupts import run_interruptible
 from dualpam_sim.experiments import deadzone, hysteresis_trends
 from dualpam_sim.physics.params import PlantParams
 from dualpam_sim.physics.params_file import add_plant_params_option, plant_params_from_args
@@ -264,37 +265,41 @@ def run(args: argparse.Namespace) -> int:
     check_block(args.doc, DOC_BLOCK)
     params = plant_params_from_args(args)
     out = check_output_dir(args.out)
-    kw = dict(cycles=args.cycles, first_amplitude_kpa=args.first_amplitude_kpa,
-              decrement_kpa=args.decrement_kpa)
-    fast = protocols(args.period_s, **kw)
-    slow = protocols(args.period_s * args.slow_factor, **kw)
-    runs = run_protocols(fast + slow, params, seed=args.seed)
-    table = rows(runs)
-    print(f"{'prot':>4} {'period_s':>8} {'loop':>4} {'p_min':>7} {'p_max':>7} "
-          f"{'th_min':>7} {'th_max':>7} {'top_kPa':>8} {'bottom_kPa':>10}")
-    for r in table:
-        print(f"{r['protocol']:>4} {r['period_s']:8.0f} {r['loop']:4d} {r['p_min_kpa']:7.1f} "
-              f"{r['p_max_kpa']:7.1f} {r['theta_min_deg']:7.1f} {r['theta_max_deg']:7.1f} "
-              f"{r['top_width_kpa']:8.1f} {r['bottom_width_kpa']:10.1f}")
-    written, block = 'loops_a.png, loops_b.png', deadzone_table(table)
-    try:
-        found = hysteresis_trends.trends(runs[0], runs[1], runs[2])
-    except ValueError as err:                    # too few loops: fewer --cycles
-        print(f'trends of paper Sec. II-B: not checked ({err})')
-        found = None
-    else:
-        print('trends of paper Sec. II-B (margin > 0: holds):')
-        print(hysteresis_trends.describe(found))
-        written += ', trends.csv'
-        block += '\n' + trends_table(found)
-    with staged_outputs(out) as stage:
-        write_csv(stage / 'deadzones.csv', table)
-        for i, name in enumerate(('a', 'b')):
-            plot_loops(stage / f'loops_{name}.png', runs[i], runs[i + 2])
-        if found is not None:
-            write_trends_csv(stage / 'trends.csv', found)
-    if found is None and (out / 'trends.csv').is_file():      # an earlier run's
-        (out / 'trends.csv').unlink()
-    print(f'wrote {out / "deadzones.csv"}, {written}')
-    write_doc_block(args.doc, DOC_BLOCK, block)
-    return 0
+
+    def work() -> int:
+        kw = dict(cycles=args.cycles, first_amplitude_kpa=args.first_amplitude_kpa,
+                  decrement_kpa=args.decrement_kpa)
+        fast = protocols(args.period_s, **kw)
+        slow = protocols(args.period_s * args.slow_factor, **kw)
+        runs = run_protocols(fast + slow, params, seed=args.seed)
+        table = rows(runs)
+        print(f"{'prot':>4} {'period_s':>8} {'loop':>4} {'p_min':>7} {'p_max':>7} "
+              f"{'th_min':>7} {'th_max':>7} {'top_kPa':>8} {'bottom_kPa':>10}")
+        for r in table:
+            print(f"{r['protocol']:>4} {r['period_s']:8.0f} {r['loop']:4d} {r['p_min_kpa']:7.1f} "
+                  f"{r['p_max_kpa']:7.1f} {r['theta_min_deg']:7.1f} {r['theta_max_deg']:7.1f} "
+                  f"{r['top_width_kpa']:8.1f} {r['bottom_width_kpa']:10.1f}")
+        written, block = 'loops_a.png, loops_b.png', deadzone_table(table)
+        try:
+            found = hysteresis_trends.trends(runs[0], runs[1], runs[2])
+        except ValueError as err:                    # too few loops: fewer --cycles
+            print(f'trends of paper Sec. II-B: not checked ({err})')
+            found = None
+        else:
+            print('trends of paper Sec. II-B (margin > 0: holds):')
+            print(hysteresis_trends.describe(found))
+            written += ', trends.csv'
+            block += '\n' + trends_table(found)
+        with staged_outputs(out) as stage:
+            write_csv(stage / 'deadzones.csv', table)
+            for i, name in enumerate(('a', 'b')):
+                plot_loops(stage / f'loops_{name}.png', runs[i], runs[i + 2])
+            if found is not None:
+                write_trends_csv(stage / 'trends.csv', found)
+        if found is None and (out / 'trends.csv').is_file():      # an earlier run's
+            (out / 'trends.csv').unlink()
+        print(f'wrote {out / "deadzones.csv"}, {written}')
+        write_doc_block(args.doc, DOC_BLOCK, block)
+        return 0
+
+    return run_interruptible('dualpam characterize', work)

@@ -32,6 +32,7 @@ from dualpam_control.evaluation.output_files import check_output_dir, staged_out
 from dualpam_control.evaluation.run_record import RunRecord
 from dualpam_control.evaluation.scoring import score_record
 from dualpam_drivers.errors import CommandError
+from dualpam_drivers.interrupts import run_interruptible
 from dualpam_sim.experiments.closed_loop import ControllerSettings, Job, simulate_jobs
 from dualpam_sim.experiments.paper import CYCLES, protocol_reference
 from dualpam_sim.physics.params import PlantParams
@@ -240,16 +241,20 @@ def run(args: argparse.Namespace) -> int:
     check_block(args.doc, DOC_BLOCK)
     params = plant_params_from_args(args)
     out = check_output_dir(args.out)
-    t0 = time.perf_counter()
-    rows = sweep_rows(run_sweep(args.factors, args.repeats, args.seed, params))
-    wall = time.perf_counter() - t0
-    with staged_outputs(out) as stage:
-        write_csv(stage / 'gain_sweep.csv', rows)
-        write_figure(stage / 'gain_sweep.png', rows)
-    table = table_markdown(rows)
-    print(table)
-    print(f'{len(rows)} runs in {wall:.1f} s wall')
-    print(f'table:  {out / "gain_sweep.csv"}')
-    print(f'figure: {out / "gain_sweep.png"}')
-    write_doc_block(args.doc, DOC_BLOCK, table)
-    return 0
+
+    def work() -> int:
+        t0 = time.perf_counter()
+        rows = sweep_rows(run_sweep(args.factors, args.repeats, args.seed, params))
+        wall = time.perf_counter() - t0
+        with staged_outputs(out) as stage:
+            write_csv(stage / 'gain_sweep.csv', rows)
+            write_figure(stage / 'gain_sweep.png', rows)
+        table = table_markdown(rows)
+        print(table)
+        print(f'{len(rows)} runs in {wall:.1f} s wall')
+        print(f'table:  {out / "gain_sweep.csv"}')
+        print(f'figure: {out / "gain_sweep.png"}')
+        write_doc_block(args.doc, DOC_BLOCK, table)
+        return 0
+
+    return run_interruptible('dualpam experiment gain-sweep', work)

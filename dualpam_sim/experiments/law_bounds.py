@@ -37,6 +37,7 @@ from dualpam_control.evaluation.output_files import check_output_dir, staged_out
 from dualpam_control.evaluation.run_record import RunRecord
 from dualpam_control.evaluation.scoring import score_record
 from dualpam_drivers.errors import CommandError
+from dualpam_drivers.interrupts import run_interruptible
 from dualpam_sim.experiments.closed_loop import ControllerSettings, Job, simulate_jobs
 from dualpam_sim.experiments.gain_sweep import (
     HOLD_S,
@@ -328,21 +329,25 @@ def run(args: argparse.Namespace,
     check_block(args.doc, DOC_BLOCK)
     params = plant_params_from_args(args)
     out = check_output_dir(args.out)
-    t0 = time.perf_counter()
-    records = run_modes(args.repeats, args.seed, params, bounds, references=references)
-    wall = time.perf_counter() - t0
-    protocol = [row for mode in MODES for row in protocol_rows(mode, records[mode])]
-    compound = [row for mode in MODES for row in compound_rows(mode, records[mode], references)]
-    with staged_outputs(out) as stage:
-        write_csv(stage / 'law_bounds_protocol.csv', protocol)
-        write_csv(stage / 'law_bounds_compound.csv', compound)
-        write_figure(stage / 'law_bounds.png', records, references)
-    table = table_markdown(protocol, compound, bounds)
-    print(table)
-    simulated = float(sum(r.t_s[-1] for recs in records.values() for r in recs))
-    print(f'{sum(len(v) for v in records.values())} runs, {simulated:.0f} s simulated in '
-          f'{wall:.1f} s wall')
-    print(f'tables: {out / "law_bounds_protocol.csv"}, {out / "law_bounds_compound.csv"}')
-    print(f'figure: {out / "law_bounds.png"}')
-    write_doc_block(args.doc, DOC_BLOCK, table)
-    return 0
+
+    def work() -> int:
+        t0 = time.perf_counter()
+        records = run_modes(args.repeats, args.seed, params, bounds, references=references)
+        wall = time.perf_counter() - t0
+        protocol = [row for mode in MODES for row in protocol_rows(mode, records[mode])]
+        compound = [row for mode in MODES for row in compound_rows(mode, records[mode], references)]
+        with staged_outputs(out) as stage:
+            write_csv(stage / 'law_bounds_protocol.csv', protocol)
+            write_csv(stage / 'law_bounds_compound.csv', compound)
+            write_figure(stage / 'law_bounds.png', records, references)
+        table = table_markdown(protocol, compound, bounds)
+        print(table)
+        simulated = float(sum(r.t_s[-1] for recs in records.values() for r in recs))
+        print(f'{sum(len(v) for v in records.values())} runs, {simulated:.0f} s simulated in '
+              f'{wall:.1f} s wall')
+        print(f'tables: {out / "law_bounds_protocol.csv"}, {out / "law_bounds_compound.csv"}')
+        print(f'figure: {out / "law_bounds.png"}')
+        write_doc_block(args.doc, DOC_BLOCK, table)
+        return 0
+
+    return run_interruptible('dualpam experiment law-bounds', work)

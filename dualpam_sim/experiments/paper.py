@@ -25,6 +25,7 @@ from dualpam_control.evaluation.output_files import check_output_dir, staged_out
 from dualpam_control.evaluation.run_record import RunRecord
 from dualpam_control.evaluation.scoring import score_record, scoring_window
 from dualpam_drivers.errors import CommandError
+from dualpam_drivers.interrupts import run_interruptible
 from dualpam_sim.experiments import report
 from dualpam_sim.experiments.closed_loop import ControllerSettings, Job, simulate_jobs
 from dualpam_sim.physics.params import PlantParams
@@ -140,21 +141,25 @@ def run(args: argparse.Namespace) -> int:
     check_block(args.doc, DOC_BLOCK)
     params = plant_params_from_args(args)
     out = check_output_dir(args.out)
-    t0 = time.perf_counter()
-    records = run_protocol(args.repeats, args.seed, params)
-    wall = time.perf_counter() - t0
-    rows = metrics_rows(records)
-    tables = tables_markdown(rows)
-    with staged_outputs(out) as stage:
-        report.write_metrics_csv(stage / 'metrics.csv', rows)
-        (stage / 'tables.md').write_text(tables)
-        figures = [] if args.no_figures else write_figures(records, stage)
-    simulated = float(sum(r.t_s[-1] for r in records))
-    print(tables)
-    print(f'{len(records)} runs, {simulated:.0f} s simulated in {wall:.1f} s wall')
-    print(f'metrics: {out / "metrics.csv"}')
-    print(f'tables:  {out / "tables.md"}')
-    if figures:
-        print(f'figures: {len(figures)} PNG in {out} (fig_A<amplitude>_T<period>.png)')
-    write_doc_block(args.doc, DOC_BLOCK, tables_body(rows))
-    return 0
+
+    def work() -> int:
+        t0 = time.perf_counter()
+        records = run_protocol(args.repeats, args.seed, params)
+        wall = time.perf_counter() - t0
+        rows = metrics_rows(records)
+        tables = tables_markdown(rows)
+        with staged_outputs(out) as stage:
+            report.write_metrics_csv(stage / 'metrics.csv', rows)
+            (stage / 'tables.md').write_text(tables)
+            figures = [] if args.no_figures else write_figures(records, stage)
+        simulated = float(sum(r.t_s[-1] for r in records))
+        print(tables)
+        print(f'{len(records)} runs, {simulated:.0f} s simulated in {wall:.1f} s wall')
+        print(f'metrics: {out / "metrics.csv"}')
+        print(f'tables:  {out / "tables.md"}')
+        if figures:
+            print(f'figures: {len(figures)} PNG in {out} (fig_A<amplitude>_T<period>.png)')
+        write_doc_block(args.doc, DOC_BLOCK, tables_body(rows))
+        return 0
+
+    return run_interruptible('dualpam experiment paper', work)
