@@ -17,14 +17,13 @@ import psutil
 import pytest
 
 TABLE = str(Path(__file__).parent / 'data' / 'paper_pid_baseline.csv')
-#: name -> (command line, the child (a word of its command line) whose start the test awaits)
+#: name -> command line.  Each is signalled once its first ``multiprocessing`` child runs: an
+#: evaluation worker, bench record's publishers (after the recorder), bench graph's floor.
 COMMANDS = {
-    'calibrate': (['calibrate', '--targets', TABLE, '--method', 'pid', '--workers', '2'],
-                  'spawn_main'),
-    'tune': (['tune', '--method', 'pid_af', '--workers', '2'], 'spawn_main'),
-    'bench record': (['bench', 'record', '--duration-s', '60', '--offline-messages', '0'],
-                     'spawn_main'),                      # the publishers, after the recorder
-    'bench graph': (['bench', 'graph', '--duration', '60'], 'spawn_main'),   # rclpy's floor
+    'calibrate': ['calibrate', '--targets', TABLE, '--method', 'pid', '--workers', '2'],
+    'tune': ['tune', '--method', 'pid_af', '--workers', '2'],
+    'bench record': ['bench', 'record', '--duration-s', '60', '--offline-messages', '0'],
+    'bench graph': ['bench', 'graph', '--duration', '60'],
 }
 
 
@@ -40,8 +39,8 @@ def _marked(mark):
     return found
 
 
-def _has_child(pid, word):
-    return any(word in ' '.join(c.cmdline()) for c in psutil.Process(pid).children())
+def _has_spawned_child(pid):
+    return any('spawn_main' in ' '.join(c.cmdline()) for c in psutil.Process(pid).children())
 
 
 @pytest.mark.parametrize('name, sig', [
@@ -49,7 +48,7 @@ def _has_child(pid, word):
     ('bench record', signal.SIGTERM), ('bench record', signal.SIGKILL),
     ('bench graph', signal.SIGTERM), ('bench graph', signal.SIGKILL)])
 def test_a_stopped_command_leaves_no_process_behind(name, sig, tmp_path):
-    argv, child = COMMANDS[name]
+    argv = COMMANDS[name]
     out = ['--out', str(tmp_path / 'o')] if name in ('calibrate', 'tune') else []
     mark = f'{os.getpid()}-{name}-{int(sig)}'
     proc = subprocess.Popen([sys.executable, '-m', 'dualpam_sim.tools.cli', *argv, *out],
@@ -57,7 +56,7 @@ def test_a_stopped_command_leaves_no_process_behind(name, sig, tmp_path):
                             stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
     try:
         deadline = time.monotonic() + 120.0
-        while not _has_child(proc.pid, child):
+        while not _has_spawned_child(proc.pid):
             assert proc.poll() is None and time.monotonic() < deadline, proc.stderr.read()
             time.sleep(0.2)
         proc.send_signal(sig)
