@@ -9,13 +9,13 @@
     sample_rate_hz: 500.0   # Hz; the adaptive law accumulates per sample
     atmospheric_pressure_pa: 101325.0   # Pa; FluidPressure = 1000 * P_gauge_kPa + this
 
-/plant:
+/**/plant:
   ros__parameters:
     seed: 0
     lockstep_retry_s: 0.2
     lockstep_timeout_s: 2.0
 
-/daq_driver:
+/**/daq_driver:
   ros__parameters:
     backend: sim
     watchdog_samples: 10   # 20 ms at 500 Hz
@@ -28,7 +28,7 @@
     angle_min_deg: -120.0
     angle_max_deg: 120.0
 
-/reference:
+/**/reference:
   ros__parameters:
     kind: sinusoid
     center_deg: 30.0
@@ -67,11 +67,11 @@
     p_max_kpa: 700.0
     p_start_kpa: 0.0
 
-/pam_a/position_loop:
+/**/pam_a/position_loop:
   ros__parameters:
     side: a
 
-/pam_b/position_loop:
+/**/pam_b/position_loop:
   ros__parameters:
     side: b   # B mirrors A: the core negates its outer gains and K_ff (paper Sec. III)
 
@@ -87,10 +87,10 @@
     reference_delay_samples: 1   # pressure loop answers sample k with P_d(k-1)
     reference_timeout_samples: 5
 
-/pam_a/pressure_loop:
+/**/pam_a/pressure_loop:
   ros__parameters:
     side: a
 
-/pam_b/pressure_loop:
+/**/pam_b/pressure_loop:
   ros__parameters:
     side: b

@@ -7,7 +7,7 @@
 # `dualpam rig --config config/rig.yaml` starts the graph on the rig with it (disarmed);
 # `dualpam rig check --config config/rig.yaml` reads every channel first.
 
-/daq_driver:
+/**/daq_driver:
   ros__parameters:
     backend: contec
     sample_rate_hz: 500.0        # the AI board's sampling clock: 2000 us

@@ -11,7 +11,13 @@ parameters file.
 Arguments: ``params_file`` (default: the package's config/dualpam.yaml), ``lockstep``
 (simulated time: the plant publishes /clock and steps only when the loops have answered),
 ``duration_s`` (seconds of samples, 0 = until Ctrl-C; the plant stops, then the launch ends),
-``seed``, ``method`` (pid, pid_ff, pid_af), ``respawn`` (restart a dead node in place).
+``seed``, ``method`` (pid, pid_ff, pid_af), ``respawn`` (restart a dead node in place),
+``namespace`` (push the whole graph into /NAME, so that several actuators share a domain;
+default: the root namespace).
+
+Each launch draws the run's graph identity and gives it to every node (``graph_id``), so that
+no message of another graph reaches its loops.  Unlike ``dualpam sim``, launch does not look
+for a graph already running in the namespace first.
 
 A node that exits ends the launch (launch then sends SIGINT to every node; the driver vents
 both PAMs on its own), unless ``respawn:=true``: launch then restarts it while the rest keeps
@@ -25,12 +31,18 @@ from launch.actions import DeclareLaunchArgument, EmitEvent, RegisterEventHandle
 from launch.conditions import UnlessCondition
 from launch.event_handlers import OnProcessExit
 from launch.events import Shutdown
-from launch.substitutions import LaunchConfiguration, PathJoinSubstitution
+from launch.substitutions import LaunchConfiguration, PathJoinSubstitution, PythonExpression
 from launch_ros.actions import Node
 from launch_ros.parameter_descriptions import ParameterValue
 from launch_ros.substitutions import FindPackageShare
 
+from dualpam_drivers.sampling.graph_membership import draw_graph_id
 from dualpam_sim.graph.node_table import GRAPH, graph_name
+
+
+def graph_clock(namespace):
+    """The lockstep clock of the graph in `namespace` (a substitution): /clock, /NAME/clock."""
+    return PythonExpression(["('/' + '", namespace, "'.strip('/') + '/clock').replace('//', '/')"])
 
 
 def generate_launch_description():
@@ -46,10 +58,15 @@ def generate_launch_description():
         DeclareLaunchArgument('method', default_value='pid_af'),
         DeclareLaunchArgument('respawn', default_value='false',
                               description='restart a dead node in place (never the plant)'),
+        DeclareLaunchArgument('namespace', default_value='',
+                              description='push the graph into /NAME (several actuators in '
+                                          'one domain)'),
     ]
+    namespace = LaunchConfiguration('namespace')
+    graph_id = draw_graph_id()
     nodes = []
     for exe, ns in GRAPH:
-        overrides = {'lockstep': lockstep}
+        overrides = {'lockstep': lockstep, 'graph_id': graph_id}
         if exe == 'plant':
             overrides['seed'] = ParameterValue(LaunchConfiguration('seed'), value_type=int)
             overrides['duration_s'] = ParameterValue(LaunchConfiguration('duration_s'),
@@ -58,8 +75,10 @@ def generate_launch_description():
             overrides['use_sim_time'] = lockstep    # the plant is the clock
         if exe == 'position_loop':
             overrides['method'] = LaunchConfiguration('method')
-        nodes.append(Node(package='dualpam', executable=exe, name=exe, namespace=ns.strip('/'),
+        nodes.append(Node(package='dualpam', executable=exe, name=exe,
+                          namespace=namespace if ns == '/' else [namespace, ns],
                           parameters=[params_file, overrides], output='screen',
+                          remappings=[('/clock', graph_clock(namespace))],
                           respawn=False if exe == 'plant' else respawn))
     endings = []
     for node, (exe, ns) in zip(nodes, GRAPH):

@@ -12,7 +12,8 @@ callback.  SIGUSR1 activates it: it spins its node until
 SIGINT or SIGTERM, or until it is killed, which is what the test does next.
 
 A standby is a real node process: its own pid, its own participant, its own node.  Run this
-with ``OPENBLAS_NUM_THREADS=1`` so that nothing runs a thread when it forks.  Stdin at EOF
+as ``peer_zygote.py GRAPH_ID`` (the identity of the graph it stands by for) with
+``OPENBLAS_NUM_THREADS=1`` so that nothing runs a thread when it forks.  Stdin at EOF
 stops the children that are still alive (SIGINT, then SIGKILL after `STOP_GRACE_S`) and ends
 this process.
 """
@@ -32,8 +33,9 @@ from dualpam_drivers.ros.teardown import destroy_nodes
 from dualpam_sim.graph.bringup import GraphOptions, node_factories
 from dualpam_sim.graph.node_table import GRAPH, graph_name
 
-#: The graph the standbys belong to: real time, the package's parameters (as the test's graph).
-OPTIONS = GraphOptions(lockstep=False)
+#: The graph the standbys belong to: real time, the package's parameters, and the test's
+#: graph identity (``peer_zygote.py GRAPH_ID``), as the test's graph.
+OPTIONS = GraphOptions(lockstep=False, graph_id=sys.argv[1])
 #: Endpoints that need not meet a peer: the node's own plumbing, and K_P (nobody reads it).
 UNMATCHED = ('/rosout', '/parameter_events', '/diagnostics', '/pam_a/kp', '/pam_b/kp')
 #: Longest wait for the endpoints to meet the graph's, s (then ready anyway).

@@ -29,6 +29,7 @@ from dualpam_drivers.ros.teardown import destroy_nodes
 
 KP0, KI, T = 0.08, 2e-5, 2e-3            # the paper's K_P(0), K_I (Table I) and period
 THETA_D, THETA = 40.0, 0.0               # deg: an error the vented plate cannot follow
+GRAPH_ID = 'g1'                          # the loops' graph, carried by the stand-in's samples
 
 
 def test_the_simulated_graph_never_subscribes_and_the_rig_file_turns_it_on(context):
@@ -60,7 +61,8 @@ def loops():
     context = rclpy.Context()
     rclpy.init(context=context)
     executor = make_executor('events', context)
-    hold = [Parameter('hold_while_disarmed', value=True)]      # as config/rig.yaml sets it
+    hold = [Parameter('hold_while_disarmed', value=True),      # as config/rig.yaml sets it
+            Parameter('graph_id', value=GRAPH_ID)]
     pos = PositionLoopNode(context=context, namespace='/pam_a', parameter_overrides=hold)
     prs = PressureLoopNode(context=context, namespace='/pam_a', parameter_overrides=hold)
     io = rclpy.create_node('stand_in_driver', context=context)
@@ -88,10 +90,13 @@ def loops():
         """Sample k: angle, reference and pressure; returns (P_d [kPa gauge], volts)."""
         stamp = k * 2_000_000
         pubs['reference'].publish(wire.joint_state(stamp, ('theta_d',),
-                                                   (units.deg_to_rad(THETA_D),)))
-        pubs['angle'].publish(wire.joint_state(stamp, ('bend',), (units.deg_to_rad(THETA),)))
+                                                   (units.deg_to_rad(THETA_D),),
+                                                   frame_id=GRAPH_ID))
+        pubs['angle'].publish(wire.joint_state(stamp, ('bend',), (units.deg_to_rad(THETA),),
+                                               frame_id=GRAPH_ID))
         assert spin_until(lambda: stamp in got['pd']), f'no P_d for sample {k}'
-        pubs['pressure'].publish(wire.fluid_pressure(stamp, rig.P_ATM_PA + 50e3))
+        pubs['pressure'].publish(wire.fluid_pressure(stamp, rig.P_ATM_PA + 50e3,
+                                                     frame_id=GRAPH_ID))
         assert spin_until(lambda: stamp in got['volts']), f'no valve command for sample {k}'
         return (units.pa_abs_to_kpa_gauge(got['pd'][stamp].fluid_pressure, rig.P_ATM_PA),
                 got['volts'][stamp].position[0])

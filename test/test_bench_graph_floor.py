@@ -9,8 +9,13 @@ from dualpam_sim.graph.cpu_pinning import allowed_cpus, pin_cpus, pin_prefix
 
 
 class _Probe:
+    """`DiagnosticsProbe`'s history of a graph in namespace /arm2."""
+
     def __init__(self, samples):
-        self.history = {'/plant': [(t, {'samples': n}) for t, n in samples]}
+        self.history = {'/arm2/plant': [(t, {'samples': n}) for t, n in samples]}
+
+    def name(self, node):
+        return '/arm2' + node
 
 
 def test_real_time_factor_ignores_a_late_status_of_the_previous_run():

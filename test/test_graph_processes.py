@@ -128,18 +128,20 @@ def start_graph():
 
 
 class Standbys:
-    """Hot standbys from `peer_zygote.py`, asked for in advance (`request`) because discovery
-    takes a few seconds; `take(name)` gives a ready one of node `name` once every standby
-    asked for is built (so that none takes CPU time from the next kill), else None.
+    """Hot standbys from `peer_zygote.py` for the graph of identity `graph_id`, asked for in
+    advance (`request`) because discovery takes a few seconds; `take(name)` gives a ready one
+    of node `name` once every standby asked for is built (so that none takes CPU time from
+    the next kill), else None.
 
     A standby is signalled through a pidfd opened when it reported itself built and checked
     to be a child of the zygote, so a signal can never reach a process that reused the pid;
     `close` lets the zygote stop its own children.
     """
 
-    def __init__(self):
+    def __init__(self, graph_id):
         env = dict(os.environ, OPENBLAS_NUM_THREADS='1', OMP_NUM_THREADS='1')
-        self.proc = subprocess.Popen([sys.executable, str(ZYGOTE)], stdin=subprocess.PIPE,
+        self.proc = subprocess.Popen([sys.executable, str(ZYGOTE), graph_id],
+                                     stdin=subprocess.PIPE,
                                      stdout=subprocess.PIPE, stderr=subprocess.DEVNULL,
                                      text=True, env=env)
         self._lines = queue.Queue()
@@ -253,7 +255,7 @@ def test_every_peer_killed_20_times_under_load_is_vented_within_the_bound(probe)
     with start_graph() as graph:
         try:
             assert spin_until(lambda: commanding(seen), 60), 'graph never started commanding'
-            standbys = Standbys()
+            standbys = Standbys(graph.options.graph_id)
             for name in plan[:STANDBYS]:
                 standbys.request(name)
             load = busy_load(LOAD_LIMIT_S)

@@ -51,7 +51,7 @@ def test_config_holds_the_declared_defaults():
                 assert name in shared, f'{key}: {name} is not a parameter of {exe}'
                 continue
             if (exe, name) in PER_SIDE:
-                assert value == key.split('/')[1][-1]     # /pam_b/... -> side b
+                assert value == key.split('/')[-2][-1]    # /**/pam_b/... -> side b
                 continue
             assert value == specs[name].default, f'{key}: {name}'
             assert type(value) is type(specs[name].default), f'{key}: {name} type'

@@ -91,7 +91,8 @@ def make_rig(lockstep, timeout_ms=20.0):
         return pred()
 
     def command(side, stamp, v):
-        cmd[side].publish(wire.joint_state(stamp, (f'valve_{side}',), (v,)))
+        cmd[side].publish(wire.joint_state(stamp, (f'valve_{side}',), (v,),
+                                           frame_id=driver.graph.id))
 
     assert wait(lambda: driver.count_subscribers(wire.JOINT_STATES) >= 1
                 and all(p.get_subscription_count() >= 1 for p in cmd.values()))
@@ -251,7 +252,8 @@ def test_pressure_loop_does_not_answer_a_nan_sample():
     ex = make_executor('events', context)
     nodes = []
     try:
-        loop = PressureLoopNode(context=context, namespace='/pam_a')
+        loop = PressureLoopNode(context=context, namespace='/pam_a', parameter_overrides=[
+            Parameter('graph_id', value='g1')])
         probe = rclpy.create_node('probe', context=context)
         nodes = [loop, probe]
         got = []
@@ -266,7 +268,7 @@ def test_pressure_loop_does_not_answer_a_nan_sample():
             ex.spin_once(timeout_sec=0.01)
         # first sample uses p_start = 0 kPa; the second is NaN; the third again finite
         for k, p in ((1, 101325.0 + 20e3), (2, math.nan), (3, 101325.0 + 20e3)):
-            pub.publish(wire.fluid_pressure(k * T_NS, p))
+            pub.publish(wire.fluid_pressure(k * T_NS, p, frame_id='g1'))
         end = time.monotonic() + 1
         while time.monotonic() < end:
             ex.spin_once(timeout_sec=0.01)

@@ -25,7 +25,7 @@ def test_reference_holds_until_start_then_follows_the_sinusoid():
     try:
         ref = ReferenceNode(context=context, parameter_overrides=[
             Parameter('autostart', value=False), Parameter('period_s', value=1.0),
-            Parameter('lockstep', value=True)])
+            Parameter('lockstep', value=True), Parameter('graph_id', value='g1')])
         probe = rclpy.create_node('probe', context=context)
         nodes = [ref, probe]
         got, diags = {}, []
@@ -47,7 +47,7 @@ def test_reference_holds_until_start_then_follows_the_sinusoid():
                           and start.service_is_ready())
 
         def sample(k):
-            samples.publish(wire.joint_state(k * T_NS, ('bend',), (0.0,)))
+            samples.publish(wire.joint_state(k * T_NS, ('bend',), (0.0,), frame_id='g1'))
             assert spin_until(lambda: k * T_NS in got)
 
         for k in range(3):                      # not started: the t = 0 value, 30 deg

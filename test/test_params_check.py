@@ -238,7 +238,7 @@ def test_the_rig_refuses_a_bad_controller_file_before_it_starts(board, tmp_path,
     monkeypatch.chdir(run)
     doc = yaml.safe_load(open(os.path.join(os.path.dirname(default_params_file()),
                                            'rig.yaml')))
-    doc['/daq_driver']['ros__parameters']['rig']['library'] = str(board.library)
+    doc['/**/daq_driver']['ros__parameters']['rig']['library'] = str(board.library)
     rig = write(run / 'rig.yaml', doc)
     write(run / 'bad.yaml', BAD_FILE)
     assert cli.main(['rig', '--config', rig, '--params-file', 'bad.yaml', '--bag', 'b']) == 2

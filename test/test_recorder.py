@@ -42,6 +42,60 @@ def _wait_for_subscribers(publishers, timeout_s=10.0):
         time.sleep(0.02)
 
 
+def _record_while(publish, context, out, node_options=None, **options):
+    """Record into `out` with `options` while ``publish(done)`` runs in a thread of its own;
+    the recording ends when it sets `done` (or after 20 s)."""
+    done = threading.Event()
+    thread = threading.Thread(target=publish, args=(done,))
+    thread.start()
+    try:
+        record(RecordOptions(output=out, discovery_period_s=0.05, duration_s=20.0, **options),
+               context=context, should_stop=done.is_set, **(node_options or {}))
+    finally:
+        thread.join()
+
+
+def test_a_graph_only_recorder_keeps_its_graph_and_of_the_domain_its_nodes_entries(context,
+                                                                                    tmp_path):
+    """Beside it another graph and a root topic; of /rosout and /parameter_events the
+    entries of its own graph's nodes only."""
+    nodes = {ns: rclpy.create_node('daq_driver', namespace=ns, context=context)
+             for ns in ('/arm1', '/arm2')}
+    pubs = {ns: n.create_publisher(JointState, f'{ns}/joint_states', 10) for ns, n in nodes.items()}
+    root = nodes['/arm2'].create_publisher(JointState, '/joint_states', 10)
+
+    def publish(done):
+        _wait_for_subscribers([pubs['/arm1']])
+        time.sleep(0.5)                  # its other subscriptions meet the publishers too
+        for i in range(20):
+            for pub in (*pubs.values(), root):
+                pub.publish(_joint_state(i))
+            for ns, node in nodes.items():
+                node.get_logger().info(f'line {i} of {ns}')
+                node.set_parameters([rclpy.parameter.Parameter('use_sim_time', value=i % 2 == 1)])
+            time.sleep(0.01)
+        time.sleep(0.5)
+        done.set()
+
+    out = str(tmp_path / 'bag')
+    _record_while(publish, context, out, {'namespace': '/arm1'}, graph_only=True)
+    destroy_nodes(list(nodes.values()))
+    seen = {}
+    with Reader(out) as reader:
+        for conn, _, raw in reader.messages():
+            msg = TYPESTORE.deserialize_cdr(raw, conn.msgtype)
+            source = {'/rosout': lambda: msg.name,
+                      '/parameter_events': lambda: msg.node}.get(conn.topic, lambda: None)()
+            seen.setdefault(conn.topic, []).append(source)
+    assert set(seen) == {'/arm1/joint_states', '/arm1/diagnostics',        # the recorder's
+                         '/rosout', '/parameter_events'}
+    assert len(seen['/arm1/joint_states']) == 20
+    assert set(seen['/parameter_events']) == {'/arm1/daq_driver'}
+    assert len(seen['/parameter_events']) >= 20
+    assert set(seen['/rosout']) <= {'arm1.daq_driver', 'arm1.recorder'}
+    assert seen['/rosout'].count('arm1.daq_driver') == 20
+
+
 def test_live_record_matches_published(context, tmp_path):
     node = rclpy.create_node('pub', context=context)
     reliable = node.create_publisher(JointState, '/rec_test/joint_states', 10)
@@ -122,9 +176,8 @@ def test_late_topic_is_picked_up(context, tmp_path):
     node = rclpy.create_node('late_pub', context=context)
     early = node.create_publisher(Float64, '/late_test/early', 10)
     state = {'late': None, 'sent': 0}
-    done = threading.Event()
 
-    def publish():
+    def publish(done):
         _wait_for_subscribers([early])
         state['late'] = late = node.create_publisher(Float64, '/late_test/late', 10)
         _wait_for_subscribers([late])
@@ -135,13 +188,8 @@ def test_late_topic_is_picked_up(context, tmp_path):
         time.sleep(0.2)
         done.set()
 
-    thread = threading.Thread(target=publish)
-    thread.start()
     out = str(tmp_path / 'bag')
-    record(RecordOptions(output=out, topics=('/late_test/early', 'late_test/late'),
-                         discovery_period_s=0.05, duration_s=20.0),
-           context=context, should_stop=done.is_set)
-    thread.join()
+    _record_while(publish, context, out, topics=('/late_test/early', 'late_test/late'))
     destroy_nodes([node])
     with open_bag(out) as bag:
         assert {t.name: t.message_count for t in bag.topics.values()} == {

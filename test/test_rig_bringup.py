@@ -45,12 +45,12 @@ AO = 'AIO001'
 
 def rig_file(board, path):
     doc = yaml.safe_load((ROOT / 'config' / 'rig.yaml').read_text())
-    rig = doc['/daq_driver']['ros__parameters']['rig']
+    rig = doc['/**/daq_driver']['ros__parameters']['rig']
     rig.update({'library': str(board.library), 'angle_source': 'ai', 'angle_cal_raw_2': 4.5,
                 'guardian': True, 'clock_timeout_samples': 1000, 'max_backlog_samples': 500})
     # this test is about bring-up and stopping, on a shared, loaded machine without
     # SCHED_FIFO: bounds that its load cannot trip (the defaults do, now and then)
-    doc['/daq_driver']['ros__parameters'].update(watchdog_samples=500,
+    doc['/**/daq_driver']['ros__parameters'].update(watchdog_samples=500,
                                                  watchdog_timeout_ms=1000.0)
     path.write_text(yaml.safe_dump(doc))
     return path
@@ -115,11 +115,14 @@ def test_dualpam_rig_runs_armed_and_stops_vent_first(board, context, tmp_path):
     emulator.start()
     bag = tmp_path / 'bag'
     log = tmp_path / 'rig.log'
+    env = dict(os.environ, **board.env)          # no discovery range chosen: the rig's default
+    for name in ('ROS_AUTOMATIC_DISCOVERY_RANGE', 'ROS_LOCALHOST_ONLY',
+                 'FASTRTPS_DEFAULT_PROFILES_FILE'):
+        env.pop(name, None)
     with open(log, 'w') as out:
         proc = subprocess.Popen([str(BIN / 'dualpam'), 'rig', '--config', str(cfg_path), '--bag',
                                  str(bag), '--rt-priority', '0', '--timeout', '120'],
-                                stdout=out, stderr=subprocess.STDOUT,
-                                env=dict(os.environ, **board.env))
+                                stdout=out, stderr=subprocess.STDOUT, env=env)
 
     def wait(predicate, timeout_s, what):
         end = time.monotonic() + timeout_s
@@ -161,6 +164,10 @@ def test_dualpam_rig_runs_armed_and_stops_vent_first(board, context, tmp_path):
     err = log.read_text()
     assert proc.returncode == 130, err[-3000:]
     assert 'Traceback' not in err, err[-3000:]
+    lines = err.splitlines()
+    assert lines[1] == (f"dualpam rig: ROS_DOMAIN_ID {os.environ['ROS_DOMAIN_ID']}, namespace /, "
+                        'discovery range LOCALHOST, this machine only (the default here; set '
+                        'ROS_AUTOMATIC_DISCOVERY_RANGE=SUBNET to reach the lab network)'), lines[:3]
     assert err.count('dualpam rig: stopped by SIGINT') == 1, err[-3000:]
     dev = board.dev(AO)
     assert tuple(dev.ao_volts[:2]) == (0.0, 0.0)

@@ -29,6 +29,7 @@ from dualpam_drivers.nodes.daq_driver import DaqDriverNode
 from dualpam_drivers.ros import wire
 from dualpam_drivers.ros.runtime import make_executor
 from dualpam_drivers.ros.teardown import destroy_nodes
+from dualpam_drivers.topics import DIAGNOSTICS, in_graph
 
 AI, AO = 'AIO000', 'AIO001'
 COMMAND_V = 7.0                          # what the probe commands on both valves, V
@@ -63,14 +64,16 @@ class Rig:
                                     parameter_overrides=driver_overrides(board))
         self.probe = rclpy.create_node('probe', context=self.context)
         self.answering = True
-        self.pubs = [self.probe.create_publisher(JointState, wire.side_topic(s, wire.VALVE_COMMAND),
-                                                 10) for s in wire.SIDES]
+        self.pubs = [self.probe.create_publisher(
+            JointState, in_graph(self.ns, wire.side_topic(s, wire.VALVE_COMMAND)), 10)
+            for s in wire.SIDES]
         for i, side in enumerate(wire.SIDES):
-            self.probe.create_subscription(FluidPressure, wire.side_topic(side, wire.PRESSURE),
-                                           lambda m, i=i: self._answer(i, m),
-                                           wire.sample_sub_qos(False))
+            self.probe.create_subscription(
+                FluidPressure, in_graph(self.ns, wire.side_topic(side, wire.PRESSURE)),
+                lambda m, i=i: self._answer(i, m), wire.sample_sub_qos(False))
         self.diagnostics = []
-        self.probe.create_subscription(DiagnosticArray, '/diagnostics', self._on_diag, 10)
+        self.probe.create_subscription(DiagnosticArray, in_graph(self.ns, DIAGNOSTICS),
+                                       self._on_diag, 10)
         self.clients = {name: self.probe.create_client(Trigger, f'{self.ns}/daq_driver/{name}')
                         for name in ('arm', 'disarm', 'estop')}
         for node in (self.driver, self.probe):
@@ -88,7 +91,7 @@ class Rig:
     def _answer(self, i, msg):
         if self.answering:
             self.pubs[i].publish(wire.joint_state(wire.stamp_ns(msg.header), ('valve',),
-                                                  (COMMAND_V,)))
+                                                  (COMMAND_V,), frame_id=self.driver.graph.id))
 
     def _on_diag(self, msg):
         for st in msg.status:

@@ -16,6 +16,7 @@ from pathlib import Path
 import pytest
 from launch_stand_ins import entities, launch_description
 
+from dualpam_drivers.sampling.graph_membership import check_graph_id
 from dualpam_sim.graph.node_table import GRAPH
 
 LAUNCH_FILE = Path(__file__).resolve().parents[1] / 'launch' / 'rig.launch.py'
@@ -23,12 +24,13 @@ LAUNCH_FILE = Path(__file__).resolve().parents[1] / 'launch' / 'rig.launch.py'
 
 _MODULES = {
     'launch': ['LaunchDescription'],
-    'launch.actions': ['DeclareLaunchArgument', 'EmitEvent', 'ExecuteProcess',
-                       'RegisterEventHandler'],
+    'launch.actions': ['DeclareLaunchArgument', 'EmitEvent', 'ExecuteProcess', 'LogInfo',
+                       'RegisterEventHandler', 'SetEnvironmentVariable'],
     'launch.conditions': ['IfCondition'],
     'launch.event_handlers': ['OnProcessExit'],
     'launch.events': ['Shutdown'],
-    'launch.substitutions': ['LaunchConfiguration', 'PathJoinSubstitution'],
+    'launch.substitutions': ['EnvironmentVariable', 'LaunchConfiguration',
+                             'PathJoinSubstitution'],
     'launch_ros.actions': ['Node'],
     'launch_ros.substitutions': ['FindPackageShare'],
 }
@@ -48,27 +50,49 @@ def _config(value):
 
 def test_driver_and_pressure_loops_share_one_process_the_rest_have_their_own(description):
     (critical,) = entities(description, 'ExecuteProcess')
-    cmd = [_config(c) for c in critical.kwargs['cmd']]
+    cmd = [[_config(p) for p in c] if isinstance(c, list) else _config(c)
+           for c in critical.kwargs['cmd']]
     assert cmd[1:4] == ['-m', 'dualpam_drivers.ros.executable', 'dualpam_sim.graph.rig_critical']
-    assert cmd[4:] == ['--rt-priority', '$rt_priority', '--ros-args',
-                       '--params-file', '$params_file', '--params-file', '$rig_file']
+    graph_id = cmd[-1].removeprefix('graph_id:=')
+    assert cmd[4:] == ['--rt-priority', '$rt_priority', '--namespace', ['/', '$namespace'],
+                       '--ros-args', '--params-file', '$params_file', '--params-file',
+                       '$rig_file', '-p', f'graph_id:={check_graph_id(graph_id)}']
     nodes = entities(description, 'Node')
     expected = [(exe, ns) for exe, ns in GRAPH
                 if exe not in ('plant', 'daq_driver', 'pressure_loop')] + [('recorder', '/')]
-    assert [(n.kwargs['executable'], '/' + n.kwargs['namespace'] if 'namespace' in n.kwargs
-             and n.kwargs['namespace'] else '/') for n in nodes] == expected
-    for node in nodes[:-1]:                 # the rig file after the params file
-        assert [_config(p) for p in node.kwargs['parameters']] == ['$params_file', '$rig_file']
+
+    def namespace(value):                   # with the namespace argument at its default ''
+        parts = value if isinstance(value, list) else [value]
+        return '/' + ''.join('' if _config(p) == '$namespace' else p for p in parts).strip('/')
+    assert [(n.kwargs['executable'], namespace(n.kwargs['namespace'])) for n in nodes] == expected
+    for node in nodes[:-1]:                 # the rig file after the params file, one identity
+        assert [_config(p) for p in node.kwargs['parameters']] == [
+            '$params_file', '$rig_file', {'graph_id': graph_id}]
+
+
+def test_discovery_stays_on_this_machine_unless_the_environment_says_otherwise(description):
+    (env,) = entities(description, 'SetEnvironmentVariable')
+    name, value = env.args
+    assert name == 'ROS_AUTOMATIC_DISCOVERY_RANGE'
+    assert type(value).__name__ == 'EnvironmentVariable'
+    assert value.args == (name,) and value.kwargs == {'default_value': 'LOCALHOST'}
+    entries = description.args[0]
+    (log,) = entities(description, 'LogInfo')
+    assert entries.index(env) < entries.index(log) < entries.index(
+        entities(description, 'ExecuteProcess')[0])           # said before anything starts
 
 
 def test_recording_is_on_by_default_and_every_exit_ends_the_launch(description):
     declared = {a.args[0]: a.kwargs.get('default_value')
                 for a in entities(description, 'DeclareLaunchArgument')}
-    assert set(declared) == {'params_file', 'rig_file', 'rt_priority', 'record', 'bag'}
+    assert set(declared) == {'params_file', 'rig_file', 'rt_priority', 'record', 'bag',
+                             'namespace'}
     assert declared['record'] == 'true'
     recorder = entities(description, 'Node')[-1]
     assert _config(recorder.kwargs['condition'].args[0]) == '$record'
     assert _config(recorder.kwargs['parameters'][0]['output']) == '$bag'
+    assert recorder.kwargs['parameters'][0]['graph_only'] is True
+    assert _config(recorder.kwargs['namespace']) == '$namespace'
     targets = []
     for handler in entities(description, 'RegisterEventHandler'):
         on_exit = handler.args[0]

@@ -158,7 +158,7 @@ def test_linear_calibration_by_hand():
 
 # --- config ----------------------------------------------------------------------------------
 def test_rig_yaml_holds_the_declared_defaults():
-    doc = yaml.safe_load(open('config/rig.yaml'))['/daq_driver']['ros__parameters']
+    doc = yaml.safe_load(open('config/rig.yaml'))['/**/daq_driver']['ros__parameters']
     assert load_rig_file('config/rig.yaml') == CFG
     assert rig_values(doc) == defaults(SPECS)
     assert {f'rig.{k}' for k in doc['rig']} == {s.name for s in SPECS}   # every one, once

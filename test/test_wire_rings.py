@@ -30,9 +30,18 @@ def test_joint_state_ring_refuses_the_wrong_number_of_values_and_changes_nothing
 
 
 def test_fluid_pressure_ring_matches_the_one_off_message():
-    ring = wire.FluidPressureRing('pam_b')
+    ring = wire.FluidPressureRing()
+    for m in ring.messages:                  # what a node's GraphIdentity does to them
+        m.header.frame_id = 'g1'
     msg = ring.fill(123, 250_000.5)
-    ref = wire.fluid_pressure(123, 250_000.5, 'pam_b')
+    ref = wire.fluid_pressure(123, 250_000.5, 'g1')
     assert msg == ref
     assert ring.fill(124, 1.0) is not msg and ring.fill(125, 2.0) is msg
-    assert msg.fluid_pressure == 2.0 and msg.header.frame_id == 'pam_b'
+    assert msg.fluid_pressure == 2.0 and msg.header.frame_id == 'g1'
+
+
+def test_a_rings_messages_are_the_ones_it_fills():
+    ring = wire.JointStateRing(('bend',), count=3)
+    filled = {id(ring.fill(k, (0.0,))) for k in range(3)}
+    assert filled == {id(m) for m in ring.messages}
+    assert wire.joint_state(5, ('bend',), (1.0,), frame_id='g1').header.frame_id == 'g1'

@@ -20,6 +20,9 @@ With ``hold_while_disarmed`` (config/rig.yaml) the loop holds at its start (P_d 
 pressure, the compensator reset) while the driver's latched ``/daq_driver/arming_state`` is
 not ``armed`` (and until it first arrives), so it does not wind up against the vented plate
 and starts from there when armed (`ArmingWatch`).
+
+Only the angle and reference of the loop's own graph are taken (`GraphIdentity`); the graph is
+the namespace above the loop's (``/pam_a`` -> ``/``, ``/arm1/pam_a`` -> ``/arm1``).
 """
 from rclpy.node import Node
 from sensor_msgs.msg import FluidPressure, JointState
@@ -30,10 +33,12 @@ from dualpam_drivers import units
 from dualpam_drivers.ros import wire
 from dualpam_drivers.ros.arming_watch import ArmingWatch
 from dualpam_drivers.ros.executable import run_main
+from dualpam_drivers.ros.graph_identity import GraphIdentity
 from dualpam_drivers.ros.params import ValidatedParameters
 from dualpam_drivers.ros.runtime import CycleMonitor, run_nodes
 from dualpam_drivers.sampling.stamp_gate import Arrival, StampGate
 from dualpam_drivers.sampling.stamp_pair import StampPair
+from dualpam_drivers.topics import graph_namespace, in_graph
 
 __all__ = ['PositionLoopNode', 'main']
 
@@ -50,26 +55,30 @@ class PositionLoopNode(Node):
         self.params = ValidatedParameters(self, SPECS, PositionLoopConfig.from_values,
                                           self._apply)
         cfg = self.params.config
+        graph_ns = graph_namespace(self.get_namespace(), per_pam=True)
+        self.monitor = CycleMonitor(self, graph_ns, extra=lambda: {
+            'method': self._comp.config.method.value,
+            'kp_kpa_per_deg': self._comp.kp_kpa_per_deg,
+            'holding_disarmed': self._arming.holding})
+        # preallocated answers, refilled in turn: 3 so the gate's two stay unchanged
+        self._pd_ring = wire.FluidPressureRing(count=3)
+        self._kp_ring = wire.JointStateRing(wire.GAIN_NAMES, count=3)
+        self.graph = GraphIdentity(self, graph_ns, outgoing=(
+            *self._pd_ring.messages, *self._kp_ring.messages))
+        self._inputs = (in_graph(graph_ns, wire.REFERENCE), in_graph(graph_ns, wire.JOINT_STATES))
         qos = wire.sample_sub_qos(cfg.lockstep)
         self._pub_pd = self.create_publisher(FluidPressure, wire.PRESSURE_REFERENCE,
                                              wire.sample_pub_qos(cfg.lockstep))
         self._pub_kp = self.create_publisher(JointState, wire.GAIN,
                                              wire.sample_pub_qos(cfg.lockstep))
-        self.create_subscription(JointState, wire.JOINT_STATES,
+        self.create_subscription(JointState, self._inputs[_ANGLE],
                                  lambda msg: self._on_input(_ANGLE, msg), qos)
-        self.create_subscription(JointState, wire.REFERENCE,
+        self.create_subscription(JointState, self._inputs[_REFERENCE],
                                  lambda msg: self._on_input(_REFERENCE, msg), qos)
         # the rig (config/rig.yaml); the simulation has no arming
-        self._arming = ArmingWatch(self, cfg.hold_while_disarmed)
-        self.monitor = CycleMonitor(self, extra=lambda: {
-            'method': self._comp.config.method.value,
-            'kp_kpa_per_deg': self._comp.kp_kpa_per_deg,
-            'holding_disarmed': self._arming.holding})
+        self._arming = ArmingWatch(self, cfg.hold_while_disarmed, graph_ns)
         self._pair = StampPair()
         self._gate = StampGate(depth=2)  # answers: (P_d, K_P) of the last two samples
-        # preallocated answers, refilled in turn: 3 so the gate's two stay unchanged
-        self._pd_ring = wire.FluidPressureRing(f'pam_{cfg.side}', count=3)
-        self._kp_ring = wire.JointStateRing(wire.GAIN_NAMES, count=3)
 
     def _apply(self, cfg: PositionLoopConfig):
         if self._comp is None:
@@ -91,6 +100,8 @@ class PositionLoopNode(Node):
 
     def _on_input(self, slot, msg):
         t0 = CycleMonitor.begin()
+        if not self.graph.ours(msg, self._inputs[slot]):
+            return
         stamp = wire.stamp_ns(msg.header)
         self._pair.put(slot, stamp, units.rad_to_deg(wire.first_position(msg)))
         arrival = self._gate.arrive(stamp)

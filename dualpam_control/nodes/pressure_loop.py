@@ -19,6 +19,9 @@ sample is answered by repeating the answer (`StampGate`).
 With ``hold_while_disarmed`` (config/rig.yaml) the loop holds (cleared, the centre voltage)
 while the driver's latched ``/daq_driver/arming_state`` is not ``armed``, and until it first
 arrives (`ArmingWatch`).
+
+Only samples and references of the loop's own graph are taken (`GraphIdentity`); the graph is
+the namespace above the loop's (``/pam_a`` -> ``/``, ``/arm1/pam_a`` -> ``/arm1``).
 """
 import math
 
@@ -32,9 +35,11 @@ from dualpam_drivers import units
 from dualpam_drivers.ros import wire
 from dualpam_drivers.ros.arming_watch import ArmingWatch
 from dualpam_drivers.ros.executable import run_main
+from dualpam_drivers.ros.graph_identity import GraphIdentity
 from dualpam_drivers.ros.params import ValidatedParameters
 from dualpam_drivers.ros.runtime import CycleMonitor, run_nodes
 from dualpam_drivers.sampling.stamp_gate import Arrival, StampGate
+from dualpam_drivers.topics import graph_namespace
 
 __all__ = ['PressureLoopNode', 'main']
 
@@ -50,6 +55,10 @@ class PressureLoopNode(Node):
         cfg = self.params.config
         # answers are refilled in turn: the gate keeps the newest, the delay may hold one
         self._answers = wire.JointStateRing((f'valve_{cfg.side}',))
+        graph_ns = graph_namespace(self.get_namespace(), per_pam=True)
+        self.monitor = CycleMonitor(self, graph_ns, extra=lambda: {
+            'holding_disarmed': self._arming.holding})
+        self.graph = GraphIdentity(self, graph_ns, outgoing=self._answers.messages)
         qos = wire.sample_sub_qos(cfg.lockstep)
         self._pub = self.create_publisher(JointState, wire.VALVE_COMMAND,
                                           wire.sample_pub_qos(cfg.lockstep))
@@ -57,9 +66,7 @@ class PressureLoopNode(Node):
         self.create_subscription(FluidPressure, wire.PRESSURE_REFERENCE, self._on_reference,
                                  qos)
         # the rig (config/rig.yaml); the simulation has no arming
-        self._arming = ArmingWatch(self, cfg.hold_while_disarmed)
-        self.monitor = CycleMonitor(self, extra=lambda: {
-            'holding_disarmed': self._arming.holding})
+        self._arming = ArmingWatch(self, cfg.hold_while_disarmed, graph_ns)
         self._gate = StampGate()         # answers: the newest published command
         self._delay = ReferenceDelay(cfg.delay, cfg.p_start_kpa, cfg.timeout_samples,
                                      cfg.lockstep)
@@ -74,6 +81,8 @@ class PressureLoopNode(Node):
 
     def _on_pressure(self, msg):
         t0 = CycleMonitor.begin()
+        if not self.graph.ours(msg, wire.PRESSURE):
+            return
         stamp = wire.stamp_ns(msg.header)
         arrival = self._gate.arrive(stamp)
         if arrival is Arrival.REPEAT:    # a retransmission: repeat the answer
@@ -111,6 +120,8 @@ class PressureLoopNode(Node):
         self.monitor.end(t0, (self.get_clock().now().nanoseconds - stamp) * 1e-9)
 
     def _on_reference(self, msg):
+        if not self.graph.ours(msg, wire.PRESSURE_REFERENCE):
+            return
         stamp = wire.stamp_ns(msg.header)
         p_kpa = units.pa_abs_to_kpa_gauge(msg.fluid_pressure, self._p_atm_pa)
         if not math.isfinite(p_kpa):

@@ -23,9 +23,11 @@ from dualpam_control.core.reference_config import SPECS, ReferenceConfig
 from dualpam_drivers import units
 from dualpam_drivers.ros import wire
 from dualpam_drivers.ros.executable import run_main
+from dualpam_drivers.ros.graph_identity import GraphIdentity
 from dualpam_drivers.ros.params import ValidatedParameters
 from dualpam_drivers.ros.runtime import CycleMonitor, run_nodes
 from dualpam_drivers.sampling.stamp_gate import Arrival, StampGate
+from dualpam_drivers.topics import in_graph
 
 __all__ = ['ReferenceNode', 'main']
 
@@ -37,14 +39,18 @@ class ReferenceNode(Node):
         super().__init__('reference', **kwargs)
         self.params = ValidatedParameters(self, SPECS, ReferenceConfig.from_values)
         v = self.params.values
-        self._pub = self.create_publisher(JointState, wire.REFERENCE,
-                                          wire.sample_pub_qos(v['lockstep']))
-        self.create_subscription(JointState, wire.JOINT_STATES, self._on_sample,
-                                 wire.sample_sub_qos(v['lockstep']))
-        self.create_service(Trigger, '~/start', self._on_start)
-        self.monitor = CycleMonitor(self, extra=lambda: {'started': self.t_start_ns is not None})
+        graph_ns = self.get_namespace()
+        self.monitor = CycleMonitor(self, graph_ns, extra=lambda: {
+            'started': self.t_start_ns is not None})
         # answers are refilled in turn: the gate keeps only the newest
         self._answers = wire.JointStateRing((v['joint_name'],))
+        self.graph = GraphIdentity(self, graph_ns, outgoing=self._answers.messages)
+        self._samples = in_graph(graph_ns, wire.JOINT_STATES)
+        self._pub = self.create_publisher(JointState, in_graph(graph_ns, wire.REFERENCE),
+                                          wire.sample_pub_qos(v['lockstep']))
+        self.create_subscription(JointState, self._samples, self._on_sample,
+                                 wire.sample_sub_qos(v['lockstep']))
+        self.create_service(Trigger, '~/start', self._on_start)
         self.t_start_ns = None           # stamp at which the reference started
         self._start_next = v['autostart']
         self._gate = StampGate()         # answers: the newest reference message
@@ -57,6 +63,8 @@ class ReferenceNode(Node):
 
     def _on_sample(self, msg):
         t0 = CycleMonitor.begin()
+        if not self.graph.ours(msg, self._samples):
+            return
         stamp = wire.stamp_ns(msg.header)
         arrival = self._gate.arrive(stamp)
         if arrival is Arrival.REPEAT:

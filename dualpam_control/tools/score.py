@@ -13,7 +13,8 @@ reference node's parameters recorded in the bag (``period_s`` and ``cycles`` for
 ``compound_duration_s`` and ``repeats`` for a compound reference, whose middle play is
 scored): the recorder copies the reference node's parameters into the bag's ``custom_data``
 when the node appears, and ``/parameter_events`` carries later changes.  ``--window START
-END`` scores a time window instead.
+END`` scores a time window instead.  A graph run under a namespace (``dualpam main
+--namespace arm1``) is scored with ``--namespace arm1``: its topics and reference node.
 
 Each bag becomes a `dualpam_control.evaluation.run_record.RunRecord`, scored and plotted by
 the same path as the experiments (`dualpam_control.evaluation.scoring`,
@@ -56,8 +57,10 @@ from dualpam_drivers import units
 from dualpam_drivers.bags.reader import Bag, open_bag
 from dualpam_drivers.errors import CommandError
 from dualpam_drivers.interrupts import run_interruptible
+from dualpam_drivers.namespace_option import add_namespace_option
 from dualpam_drivers.ros import wire
 from dualpam_drivers.ros.bag_messages import decoded
+from dualpam_drivers.topics import in_graph, push_namespace
 
 __all__ = ['DEFAULT_GAIN_TOPIC', 'NEEDED_TYPES', 'ScoreOptions', 'BagScores',
            'reference_parameters', 'reference_start', 'read_run', 'score_bags', 'write_tables',
@@ -92,6 +95,10 @@ class ScoreOptions:
         Reference and measured angle topics (`sensor_msgs/JointState`, rad).
     gain_topic : str
         K_P topic (JointState with ``kp_amplification``); '' for none.
+    reference_node : str
+        The reference node whose recorded parameters describe the reference.
+
+    `in_namespace` gives the topics and node of a graph run under a namespace.
     """
 
     period_s: Optional[float] = None
@@ -101,6 +108,16 @@ class ScoreOptions:
     reference_topic: str = wire.REFERENCE
     angle_topic: str = wire.JOINT_STATES
     gain_topic: str = DEFAULT_GAIN_TOPIC
+    reference_node: str = _REFERENCE_NODE
+
+    @classmethod
+    def in_namespace(cls, namespace: str, **options) -> 'ScoreOptions':
+        """The options for a bag of the graph in `namespace` ('/': the defaults); `options`
+        as the fields (a topic given there wins)."""
+        return cls(**{'reference_topic': in_graph(namespace, wire.REFERENCE),
+                      'angle_topic': in_graph(namespace, wire.JOINT_STATES),
+                      'gain_topic': in_graph(namespace, DEFAULT_GAIN_TOPIC),
+                      'reference_node': push_namespace(namespace, _REFERENCE_NODE), **options})
 
     def __post_init__(self) -> None:
         """Refuse inconsistent options (ValueError naming the command-line option)."""
@@ -305,7 +322,7 @@ def read_run(path: PathLike, options: Optional[ScoreOptions] = None) -> RunRecor
         ang_ns, theta = _stamped(bag, opts.angle_topic, wire.first_position)
         if opts.gain_topic and opts.gain_topic in bag.topics:
             gain = _stamped(bag, opts.gain_topic, _kp_amplification)
-        params = reference_parameters(bag)
+        params = reference_parameters(bag, opts.reference_node)
     if len(ref_ns) == 0:
         raise CommandError(f"{path}: no message on '{opts.reference_topic}'")
     common, i_ref, i_ang = np.intersect1d(ref_ns, ang_ns, assume_unique=True,
@@ -330,7 +347,8 @@ def _window(record: RunRecord, opts: ScoreOptions) -> ScoringWindow:
     """The scoring window of a bag's run under `opts` (CommandError if there is none)."""
     if opts.window_s is None and opts.period_s is None and record.reference.period_s is None:
         raise CommandError(f'{record.source}: no reference period: give --period-s (or '
-                           "--window); the bag holds no parameters of node '/reference'")
+                           '--window); the bag holds no parameters of node '
+                           f"'{opts.reference_node}'")
     try:
         return scoring_window(record.reference, window_s=opts.window_s, period_s=opts.period_s,
                               total_periods=opts.total_periods, skip_periods=opts.skip_periods)
@@ -448,12 +466,18 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help='periods skipped at each end')
     parser.add_argument('--window', type=float, nargs=2, metavar=('START_S', 'END_S'),
                         help='score this time window instead of central periods, s')
-    parser.add_argument('--reference-topic', default=wire.REFERENCE,
-                        help='reference angle topic (JointState, rad)')
-    parser.add_argument('--angle-topic', default=wire.JOINT_STATES,
-                        help='measured angle topic (JointState, rad)')
-    parser.add_argument('--gain-topic', default=DEFAULT_GAIN_TOPIC,
-                        help="K_P topic (JointState with 'kp_amplification'); '' for none")
+    add_namespace_option(parser, help="the recorded graph's namespace (dualpam main|sim "
+                                      '--namespace): its topics and reference node; default: '
+                                      'the root')
+    parser.add_argument('--reference-topic', default=None,
+                        help=f'reference angle topic (JointState, rad; default {wire.REFERENCE} '
+                             'in the namespace)')
+    parser.add_argument('--angle-topic', default=None,
+                        help=f'measured angle topic (JointState, rad; default '
+                             f'{wire.JOINT_STATES} in the namespace)')
+    parser.add_argument('--gain-topic', default=None,
+                        help="K_P topic (JointState with 'kp_amplification'; default "
+                             f"{DEFAULT_GAIN_TOPIC} in the namespace); '' for none")
     parser.add_argument('--no-plots', action='store_true', help='tables only')
 
 
@@ -461,12 +485,13 @@ def run(args: argparse.Namespace) -> int:
     """``dualpam score``: score, write, print the summary; returns 0, or 130/143 when
     interrupted by SIGINT/SIGTERM (raises CommandError for bad input)."""
     try:
-        options = ScoreOptions(
-            period_s=args.period_s, total_periods=args.total_periods,
+        topics = {name: value for name, value in (
+            ('reference_topic', args.reference_topic), ('angle_topic', args.angle_topic),
+            ('gain_topic', args.gain_topic)) if value is not None}
+        options = ScoreOptions.in_namespace(
+            args.namespace, period_s=args.period_s, total_periods=args.total_periods,
             skip_periods=args.skip_periods,
-            window_s=None if args.window is None else tuple(args.window),
-            reference_topic=args.reference_topic, angle_topic=args.angle_topic,
-            gain_topic=args.gain_topic)
+            window_s=None if args.window is None else tuple(args.window), **topics)
     except ValueError as exc:
         raise CommandError(str(exc)) from None
 

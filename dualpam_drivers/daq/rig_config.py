@@ -267,7 +267,8 @@ def rig_values(params: dict) -> dict:
 
 
 def load_rig_file(path: str | Path, node: str = '/daq_driver') -> RigConfig:
-    """The `RigConfig` of `node`'s block in a ROS params file such as ``config/rig.yaml``.
+    """The `RigConfig` of `node`'s block in a ROS params file such as ``config/rig.yaml``
+    (``/daq_driver:``, or ``/**/daq_driver:`` for a driver in any namespace).
 
     Raises
     ------
@@ -279,7 +280,9 @@ def load_rig_file(path: str | Path, node: str = '/daq_driver') -> RigConfig:
         doc = yaml.safe_load(path.read_text(encoding='utf-8'))
     except (OSError, yaml.YAMLError) as exc:
         raise CommandError(f'cannot read rig config {path}: {exc}') from None
-    block = (doc or {}).get(node) if isinstance(doc, dict) else None
+    block = None
+    if isinstance(doc, dict):            # the node's own block, else the one for any namespace
+        block = doc.get(node, doc.get('/**/' + node.rstrip('/').rpartition('/')[2]))
     params = block.get('ros__parameters') if isinstance(block, dict) else None
     if not isinstance(params, dict):
         raise CommandError(f'{path}: no {node}: ros__parameters block')

@@ -3,7 +3,10 @@
 Each sample from the backend (volts) is checked and converted (`daq.sample_check`), then
 published as ``/pam_a/pressure``, ``/pam_b/pressure`` (`sensor_msgs/FluidPressure`, Pa
 absolute) and ``/joint_states`` (`sensor_msgs/JointState`, rad), all stamped with the sample
-time (pressures first: they feed the critical path).  Valve commands
+time (pressures first: they feed the critical path), under the driver's namespace when the
+graph has one (`dualpam_drivers.topics.in_graph`).  The driver holds the graph's identity
+(`ros.graph_identity`): it announces it, stamps every message with it and takes valve commands
+(and, on the simulated link, samples) of its own graph only.  Valve commands
 (``/pam_{a,b}/valve_command``, V) go through `daq.command_pairing.CommandPairing`: matched to
 their sample by stamp, clamped to the read-only valve limits, written once both sides have
 answered the newest sample (or, if one side is late, with the other side held, when the next
@@ -62,12 +65,13 @@ from dualpam_drivers.daq.sample_check import check_sample
 from dualpam_drivers.daq.watchdog import Watchdog
 from dualpam_drivers.ros import wire
 from dualpam_drivers.ros.executable import run_main
+from dualpam_drivers.ros.graph_identity import GraphIdentity
 from dualpam_drivers.ros.params import ValidatedParameters
 from dualpam_drivers.ros.runtime import CycleMonitor, run_nodes
 from dualpam_drivers.ros.sim_link import SimBackend
 from dualpam_drivers.sampling.latency import AnswerLatency
 from dualpam_drivers.sampling.stamp_gate import Arrival, StampGate
-from dualpam_drivers.topics import ARMING_STATE
+from dualpam_drivers.topics import ARMING_STATE, in_graph
 
 __all__ = ['DaqDriverNode', 'main']
 
@@ -84,22 +88,28 @@ class DaqDriverNode(Node):
             self.rig_params = ValidatedParameters(self, RIG_SPECS, RigConfig.from_values)
             backend = ContecBackend(self.rig_params.config, 1e9 / cfg.sample_period_ns,
                                     report=self._on_rig_trip)
+        graph_ns = self.get_namespace()
+        self.monitor = CycleMonitor(self, graph_ns, extra=self._extra, error=self._error)
+        # preallocated messages, refilled in turn: 2, so the gate's answer stays unchanged
+        self._p_rings = [wire.FluidPressureRing() for _ in wire.SIDES]
+        self._angle_ring = wire.JointStateRing((cfg.joint_name,))
+        self.graph = GraphIdentity(self, graph_ns, announce=True, outgoing=[
+            m for ring in (*self._p_rings, self._angle_ring) for m in ring.messages])
         self._backend = backend if backend is not None else SimBackend(
-            (cfg.vent_v, cfg.vent_v), lockstep=cfg.lockstep)
+            (cfg.vent_v, cfg.vent_v), lockstep=cfg.lockstep, graph=self.graph)
         self._arming = isinstance(self._backend, ArmingBackend)
         sub_qos = wire.sample_sub_qos(cfg.lockstep)
-        self._pub_angle = self.create_publisher(JointState, wire.JOINT_STATES,
-                                                wire.sample_pub_qos(cfg.lockstep))
-        self._pub_p = [self.create_publisher(FluidPressure, wire.side_topic(s, wire.PRESSURE),
-                                             wire.sample_pub_qos(cfg.lockstep)) for s in wire.SIDES]
-        for i, side in enumerate(wire.SIDES):
-            self.create_subscription(JointState, wire.side_topic(side, wire.VALVE_COMMAND),
+        self._pub_angle = self.create_publisher(
+            JointState, in_graph(graph_ns, wire.JOINT_STATES), wire.sample_pub_qos(cfg.lockstep))
+        self._pub_p = [self.create_publisher(
+            FluidPressure, in_graph(graph_ns, wire.side_topic(s, wire.PRESSURE)),
+            wire.sample_pub_qos(cfg.lockstep)) for s in wire.SIDES]
+        self._command_topics = [in_graph(graph_ns, wire.side_topic(side, wire.VALVE_COMMAND))
+                                for side in wire.SIDES]
+        for i, topic in enumerate(self._command_topics):
+            self.create_subscription(JointState, topic,
                                      lambda msg, i=i: self._on_command(i, msg), sub_qos)
-        self.monitor = CycleMonitor(self, extra=self._extra, error=self._error)
         self._gate = StampGate()         # answers: what each sample published
-        # preallocated messages, refilled in turn: 2, so the gate's answer stays unchanged
-        self._p_rings = [wire.FluidPressureRing(f'pam_{s}') for s in wire.SIDES]
-        self._angle_ring = wire.JointStateRing((cfg.joint_name,))
         # a hardware backend calls on_sample() from its sampling thread: one at a time with
         # the commands and the clock check (the lock is always taken before the backend's)
         self._lock = threading.Lock()
@@ -185,6 +195,8 @@ class DaqDriverNode(Node):
 
     # --- commands -----------------------------------------------------------------------
     def _on_command(self, side, msg):
+        if not self.graph.ours(msg, self._command_topics[side]):
+            return
         self._heard[side] = True
         with self._lock:
             self._execute(self._pairing.command(side, wire.stamp_ns(msg.header),

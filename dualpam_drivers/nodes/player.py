@@ -7,6 +7,17 @@ recorded receive time scaled by ``rate``; options: start offset, loop, topic fil
 Timing: message i is due at ``t0 + (log_time_i - bag_start - start_offset) / rate`` on the
 monotonic clock; the loop sleeps until the next due time and then publishes everything due,
 so a late wake-up publishes a burst rather than drifting.
+
+Where it publishes: each recorded topic relative to the player's own namespace
+(``/joint_states`` of the bag on ``/replay/joint_states`` with ``--ros-args -r
+__ns:=/replay``; in the root namespace, the recorded names), after the node's remapping rules
+(``-r /joint_states:=/replay/joint_states``).  A replay that would land on the topics of a
+running graph (a DAQ driver in that namespace, found by discovery before the first message)
+is refused with one line that names the graph and how to choose another namespace: a bag's
+samples must never reach a live rig's loops.  What it replays is foreign to any live graph
+all the same: every message with a ``std_msgs/Header`` carries the player's own identity
+(``replay-<16 hex digits>``) in ``header.frame_id``, in place of the recording graph's
+(`dualpam_drivers.sampling.graph_membership`).
 """
 import dataclasses
 import re
@@ -27,15 +38,24 @@ from rclpy.qos import (
     QoSProfile,
     ReliabilityPolicy,
 )
+from rclpy.serialization import deserialize_message
 from rosgraph_msgs.msg import Clock
 
 from dualpam_drivers.bags.reader import BagError, open_bag
+from dualpam_drivers.errors import CommandError
 from dualpam_drivers.parameters import ParamSpec
 from dualpam_drivers.ros.bag_messages import message_class
+from dualpam_drivers.ros.graph_claim import DISCOVERY_WAIT_S, driver_namespaces, taken_line
 from dualpam_drivers.ros.params import ValidatedParameters
 from dualpam_drivers.ros.runtime import run_self_looping_node
+from dualpam_drivers.sampling.graph_membership import draw_graph_id
+from dualpam_drivers.topics import PARAMETER_EVENTS, graph_topics_regex
 
-__all__ = ['PLAY_PARAMS', 'PlayOptions', 'Player', 'PlayerNode', 'main', 'play', 'playback_qos']
+__all__ = ['PLAY_PARAMS', 'PlayOptions', 'Player', 'PlayerNode', 'REPLAY_PREFIX', 'main', 'play',
+           'playback_qos']
+
+#: The start of a player's graph identity (a drawn one follows): never a live graph's.
+REPLAY_PREFIX = 'replay-'
 
 _SERVICE_PERIOD_S = 0.1
 _COMPATIBILITY = ('reliability', 'durability', 'deadline', 'liveliness',
@@ -63,7 +83,8 @@ class PlayOptions:
     topics : tuple of str
         Play only these topics (all when empty).
     clock_hz : float
-        Publish /clock (bag time) at this rate, Hz; 0 = no /clock.
+        Publish ``clock`` (bag time; ``/clock`` in the root namespace) at this rate, Hz;
+        0 = no clock.
     delay_s : float
         Wait this long after creating the publishers before the first message, s (lets
         subscribers connect).
@@ -175,7 +196,9 @@ class Player:
         if missing:
             self.bag.close()
             raise BagError(f'{options.bag}: no topic {", ".join(sorted(missing))} in the bag')
+        self.graph_id = REPLAY_PREFIX + draw_graph_id()
         self._publishers = {}
+        self._restamped = {}             # topic -> message class, for those with a Header
         for name in sorted(wanted):
             topic = self.bag.topics[name]
             try:
@@ -184,10 +207,13 @@ class Player:
                 self.bag.close()
                 raise BagError(f'{options.bag}: topic {name}: {exc}') from None
             self._publishers[name] = node.create_publisher(
-                msg_type, name, playback_qos(list(topic.offered_qos_profiles)))
-        self._clock_pub = (node.create_publisher(Clock, '/clock', 10)
+                msg_type, name.lstrip('/'), playback_qos(list(topic.offered_qos_profiles)))
+            if msg_type.get_fields_and_field_types().get('header') == 'std_msgs/Header':
+                self._restamped[name] = msg_type
+        self._clock_pub = (node.create_publisher(Clock, 'clock', 10)
                            if options.clock_hz > 0 else None)
         self.published = {name: 0 for name in self._publishers}
+        self.skipped: dict[str, int] = {}    #: damaged messages not replayed, per topic
         self._next_idle_ns = 0
 
     def sleep_until(self, due_ns: int) -> None:
@@ -225,9 +251,49 @@ class Player:
             self.sleep_until(due)
             if should_stop() or not self.node.context.ok():
                 return False
-            self._publishers[raw.topic].publish(raw.data)
+            msg_type = self._restamped.get(raw.topic)
+            if msg_type is None:
+                self._publishers[raw.topic].publish(raw.data)
+            else:                        # foreign to every live graph: the player's identity
+                msg = self._decoded(raw, msg_type)
+                if msg is None:
+                    continue
+                msg.header.frame_id = self.graph_id
+                self._publishers[raw.topic].publish(msg)
             self.published[raw.topic] += 1
         return True
+
+    def _decoded(self, raw, msg_type):
+        """`raw`'s message, or None (counted in `skipped`, said once per topic) when its bytes
+        do not deserialize as `msg_type`: a damaged record is not replayed."""
+        try:
+            return deserialize_message(raw.data, msg_type)
+        except RuntimeError as exc:      # rclpy's RMWError: Fast CDR could not read it
+            self.skipped[raw.topic] = self.skipped.get(raw.topic, 0) + 1
+            if self.skipped[raw.topic] == 1:
+                self.node.get_logger().warn(
+                    f'{self.options.bag}: a message on {raw.topic} at log time '
+                    f'{raw.log_time_ns} ns does not deserialize ({exc}): not replayed, nor is '
+                    'any other such message of the topic')
+            return None
+
+    @property
+    def destinations(self) -> dict[str, str]:
+        """``{recorded topic: the topic it is published on}`` (namespace and remaps applied)."""
+        return {name: pub.topic_name for name, pub in self._publishers.items()}
+
+    def refuse_live_graphs(self) -> None:
+        """Raise `CommandError` when a published topic lands among the topics of a running
+        graph (a DAQ driver in its namespace, in the node's view of the graph now)."""
+        live = driver_namespaces(self.node)
+        for recorded, topic in sorted(self.destinations.items()):
+            for ns, driver in sorted(live.items()):
+                if topic != PARAMETER_EVENTS and re.search(graph_topics_regex(ns), topic):
+                    raise CommandError(taken_line(
+                        ns, f'a running graph (its driver {driver})',
+                        f'a replay of {recorded} on {topic}',
+                        'play into a namespace of its own (--ros-args -r __ns:=/replay) or '
+                        'remap the topic (-r FROM:=TO)'))
 
     def play(self, should_stop: Callable[[], bool] = lambda: False) -> None:
         """Play once, or until stopped with ``loop``."""
@@ -258,8 +324,12 @@ class PlayerNode(Node):
         self._executor.spin_once(timeout_sec=0)
 
     def run(self, should_stop: Callable[[], bool] = lambda: False) -> None:
-        """Wait ``delay_s``, then play."""
-        self.player.sleep_until(time.monotonic_ns() + int(self.player.options.delay_s * 1e9))
+        """Wait for discovery (`DISCOVERY_WAIT_S`), refuse to play into a running graph, wait
+        the rest of ``delay_s``, then play."""
+        start = time.monotonic_ns()
+        self.player.sleep_until(start + int(DISCOVERY_WAIT_S * 1e9))
+        self.player.refuse_live_graphs()
+        self.player.sleep_until(start + int(self.player.options.delay_s * 1e9))
         self.player.play(should_stop)
 
     def close(self) -> None:
@@ -273,9 +343,11 @@ class PlayerNode(Node):
 
 
 def play(options: PlayOptions, context: Context | None = None,
-         should_stop: Callable[[], bool] = lambda: False) -> dict[str, int]:
-    """Play a bag in this thread with a node of its own; returns messages published per topic."""
-    node = PlayerNode(context=context, parameter_overrides=options.as_parameters())
+         should_stop: Callable[[], bool] = lambda: False, **node_options) -> dict[str, int]:
+    """Play a bag in this thread with a node of its own; returns messages published per topic.
+    `node_options` go to the node (``namespace``, ``cli_args`` with remapping rules)."""
+    node = PlayerNode(context=context, parameter_overrides=options.as_parameters(),
+                      **node_options)
     try:
         node.run(should_stop)
         return dict(node.player.published)

@@ -1,7 +1,8 @@
 """The ``recorder`` node: record the graph's topics to a rosbag2-compatible MCAP bag.
 
 ``ros2 run dualpam recorder --ros-args -p output:=runs/my_run`` records every topic (or a list,
-or a regular expression) until SIGINT or SIGTERM, then closes a complete bag.
+or a regular expression) until SIGINT or SIGTERM, then closes a complete bag; with
+``-p graph_only:=true`` only the dualpam graph of its own namespace (``-r __ns:=/arm1``).
 ``recorder --reindex BAG`` rebuilds the summary and ``metadata.yaml`` of a damaged bag, and
 says so and changes nothing for an intact one (`dualpam_drivers.bags.reader.recover_bag`).
 
@@ -27,7 +28,7 @@ import time
 from collections.abc import Callable, Iterable, Mapping, Sequence
 
 import rclpy
-from rcl_interfaces.msg import ParameterType, ParameterValue
+from rcl_interfaces.msg import Log, ParameterEvent, ParameterType, ParameterValue
 from rcl_interfaces.srv import GetParameters, ListParameters
 from rclpy.callback_groups import CallbackGroup
 from rclpy.context import Context
@@ -36,6 +37,7 @@ from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.serialization import deserialize_message
 from rclpy.task import Future
 
 from dualpam_drivers.bags.definitions import DefinitionNotFound
@@ -46,6 +48,13 @@ from dualpam_drivers.parameters import ParamSpec
 from dualpam_drivers.ros.bag_messages import message_class
 from dualpam_drivers.ros.params import ValidatedParameters
 from dualpam_drivers.ros.runtime import CycleMonitor, run_self_looping_node
+from dualpam_drivers.topics import (
+    DOMAIN_TOPICS,
+    PARAMETER_EVENTS,
+    graph_topics_regex,
+    node_in_graph,
+    push_namespace,
+)
 
 __all__ = ['RECORD_PARAMS', 'RecordOptions', 'Recorder', 'RecorderNode', 'ParameterSnapshot',
            'default_bag_name', 'main', 'qos_to_dict', 'record', 'request_qos']
@@ -98,6 +107,11 @@ class RecordOptions:
     parameters_of : tuple of str
         Nodes whose parameters are copied into ``custom_data`` (as ``<node>.<name>``) when
         they appear in the graph; ``/parameter_events`` (recorded) then carries changes.
+    graph_only : bool
+        Record the dualpam graph of the recorder's own namespace and nothing of a graph beside
+        it: its topics (`topics.graph_topics_regex`) in place of `topics` and `regex`, of
+        ``/parameter_events`` and ``/rosout`` the entries of its own nodes only
+        (`topics.node_in_graph`), and its reference's parameters (`for_graph`).
     """
 
     output: str = ''
@@ -112,6 +126,14 @@ class RecordOptions:
     compression: str = 'zstd'
     custom_data: tuple = ()
     parameters_of: tuple = ('/reference',)
+    graph_only: bool = False
+
+    def for_graph(self, namespace: str) -> 'RecordOptions':
+        """These options with ``graph_only`` applied for the graph in `namespace`."""
+        if not self.graph_only:
+            return self
+        return dataclasses.replace(self, topics=(), regex=graph_topics_regex(namespace),
+                                   parameters_of=(push_namespace(namespace, '/reference'),))
 
     def __post_init__(self) -> None:
         for name in ('regex', 'exclude_regex'):
@@ -171,6 +193,9 @@ RECORD_PARAMS = (
               read_only=True),
     ParamSpec('parameters_of', '/reference', 'nodes whose parameters are copied into '
               'custom_data when they appear, comma separated', read_only=True),
+    ParamSpec('graph_only', False, "record the dualpam graph of the recorder's namespace "
+              'only (its topics, its nodes\' /parameter_events and /rosout, its reference '
+              'parameters), in place of topics, regex and parameters_of', read_only=True),
 )
 
 
@@ -237,6 +262,24 @@ class _Capture:
     msg_type: type
     channel_id: int
     taken: int = 0
+    keep: Callable[[bytes], bool] | None = None   # None: every message
+
+
+def _source_node(topic: str, data: bytes) -> str:
+    """The full name of the node a `DOMAIN_TOPICS` message comes from."""
+    if topic == PARAMETER_EVENTS:
+        return deserialize_message(data, ParameterEvent).node
+    return '/' + deserialize_message(data, Log).name.replace('.', '/')   # a logger's name
+
+
+def _of_graph(topic: str, graph_ns: str) -> Callable[[bytes], bool]:
+    """Whether a message of domain topic `topic` comes from a node of the graph `graph_ns`."""
+    def keep(data: bytes) -> bool:
+        try:
+            return node_in_graph(_source_node(topic, data), graph_ns)
+        except RuntimeError:             # it does not deserialize: record it as it came
+            return True
+    return keep
 
 
 class Recorder:
@@ -260,6 +303,8 @@ class Recorder:
         self._regex = re.compile(options.regex) if options.regex else None
         self._exclude = re.compile(options.exclude_regex) if options.exclude_regex else None
         self._listed = {self._absolute(t) for t in options.topics}
+        # graph_only: the domain's topics keep this graph's entries only
+        self._graph_ns = node.get_namespace() if options.graph_only and node else None
         self._group = _NeverDispatched()
         self._captures = {}
         self._skipped = set()
@@ -313,7 +358,9 @@ class Recorder:
             except DefinitionNotFound as exc:
                 self._skip(topic, str(exc))
                 continue
-            capture = _Capture(None, msg_type, channel_id)
+            capture = _Capture(None, msg_type, channel_id, keep=(
+                _of_graph(topic, self._graph_ns)
+                if self._graph_ns is not None and topic in DOMAIN_TOPICS else None))
             capture.subscription = self.node.create_subscription(
                 msg_type, topic, functools.partial(self._dispatched, capture),
                 request_qos(offered, self.options.queue_depth), callback_group=self._group,
@@ -322,6 +369,8 @@ class Recorder:
             self.node.get_logger().info(f'recording {topic} [{types[0]}]')
 
     def _dispatched(self, capture: _Capture, data: bytes) -> None:
+        if capture.keep is not None and not capture.keep(data):
+            return
         now = self._clock()
         self.writer.write(capture.channel_id, data, now, now)
         capture.taken += 1
@@ -338,6 +387,7 @@ class Recorder:
             handle = capture.subscription.handle
             msg_type = capture.msg_type
             channel_id = capture.channel_id
+            keep = capture.keep
             n = 0
             with handle:
                 take = handle.take_message
@@ -346,6 +396,8 @@ class Recorder:
                     if taken is None:
                         break
                     data, info = taken
+                    if keep is not None and not keep(data):
+                        continue
                     received = info.get('received_timestamp') or self._clock()
                     write(channel_id, data, received, info.get('source_timestamp') or received,
                           info.get('publication_sequence_number') or 0)
@@ -433,7 +485,7 @@ class RecorderNode(Node):
         try:
             self._params = ValidatedParameters(self, RECORD_PARAMS,
                                                RecordOptions.from_parameters, lambda o: None)
-            options = self._params.config
+            options = self._params.config.for_graph(self.get_namespace())
             if not options.output:
                 options = dataclasses.replace(options, output=default_bag_name())
             self.recorder = Recorder(self, options)
@@ -441,7 +493,7 @@ class RecorderNode(Node):
             self.destroy_node()
             raise
         self._snapshot = ParameterSnapshot(self, self.recorder.writer, options.parameters_of)
-        self._monitor = CycleMonitor(self, extra=self._diagnostics)
+        self._monitor = CycleMonitor(self, self.get_namespace(), extra=self._diagnostics)
         self._executor = SingleThreadedExecutor(context=self.context)
         self._executor.add_node(self)
         self.get_logger().info(f'bag: {os.path.abspath(options.output)}')
@@ -483,7 +535,7 @@ class RecorderNode(Node):
 
 
 def record(options: RecordOptions, context: Context | None = None,
-           should_stop: Callable[[], bool] = lambda: False) -> str:
+           should_stop: Callable[[], bool] = lambda: False, **node_options) -> str:
     """Record in this thread with a node of its own; returns the closed bag's path.
 
     Parameters
@@ -495,10 +547,13 @@ def record(options: RecordOptions, context: Context | None = None,
     should_stop : callable
         Polled every drain period; recording ends when it returns True (or after
         ``options.duration_s``, or when the context shuts down).
+    node_options
+        Further arguments of the node (``namespace``: the graph of ``graph_only``).
     """
     if not options.output:
         raise ValueError('record(): options.output (the bag directory) is required')
-    node = RecorderNode(context=context, parameter_overrides=options.as_parameters())
+    node = RecorderNode(context=context, parameter_overrides=options.as_parameters(),
+                        **node_options)
     try:
         node.run(should_stop)
     finally:

@@ -10,21 +10,23 @@ from std_msgs.msg import String
 
 from dualpam_drivers.daq.arming_hold import ArmingHold
 from dualpam_drivers.ros import wire
+from dualpam_drivers.topics import in_graph
 
 __all__ = ['ArmingWatch']
 
 
 class ArmingWatch:
-    """Subscribes `node` to ``/daq_driver/arming_state`` when `enabled`; `holding` says
+    """Subscribes `node` to ``daq_driver/arming_state`` of its graph (namespace `graph_ns`)
+    when `enabled`; `holding` says
     whether the node's loop should hold at its start now.  An unknown state is logged as an
     error (and holds)."""
 
-    def __init__(self, node: Node, enabled: bool) -> None:
+    def __init__(self, node: Node, enabled: bool, graph_ns: str) -> None:
         self._hold = ArmingHold() if enabled else None
         self._logger = node.get_logger()
         if enabled:
-            node.create_subscription(String, wire.DRIVER_ARMING_STATE, self._on_state,
-                                     wire.ARMING_QOS)
+            node.create_subscription(String, in_graph(graph_ns, wire.DRIVER_ARMING_STATE),
+                                     self._on_state, wire.ARMING_QOS)
 
     @property
     def holding(self) -> bool:

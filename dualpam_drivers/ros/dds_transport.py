@@ -29,7 +29,8 @@ import os
 import tempfile
 from collections.abc import MutableMapping
 
-__all__ = ['LOCALHOST_PROFILE', 'TRANSPORT', 'USER_CHOICES', 'profile_path', 'select']
+__all__ = ['LOCALHOST_PROFILE', 'TRANSPORT', 'USER_CHOICES', 'localhost_unless_chosen',
+           'profile_path', 'select']
 
 #: Fast DDS's builtin transports of a node process (``FASTDDS_BUILTIN_TRANSPORTS``).
 TRANSPORT = 'UDPv4'
@@ -111,3 +112,21 @@ def select(environ: MutableMapping[str, str] | None = None) -> str | None:
     env[_RANGE] = 'SYSTEM_DEFAULT'
     env.pop(_LOCALHOST_ONLY, None)
     return f'LOCALHOST over {TRANSPORT}'
+
+
+def localhost_unless_chosen(environ: MutableMapping[str, str] | None = None) -> str:
+    """Keep discovery on this machine unless the user chose a range: set
+    ``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST`` in `environ` (default: this process's, which
+    the node processes inherit) when neither it nor ``ROS_LOCALHOST_ONLY`` is set.  Call it
+    before `select`.  Returns the line that says which range is in force, and why."""
+    env = os.environ if environ is None else environ
+    if env.get(_LOCALHOST_ONLY, '') == '1':
+        return 'discovery range LOCALHOST (ROS_LOCALHOST_ONLY=1)'
+    chosen = env.get(_RANGE, '')
+    if chosen == 'SYSTEM_DEFAULT' and env.get('FASTRTPS_DEFAULT_PROFILES_FILE') == profile_path():
+        return 'discovery range LOCALHOST (over UDP: dualpam\'s Fast DDS profile)'   # `select`'s
+    if chosen:
+        return f'discovery range {chosen} (ROS_AUTOMATIC_DISCOVERY_RANGE)'
+    env[_RANGE] = 'LOCALHOST'
+    return ('discovery range LOCALHOST, this machine only (the default here; set '
+            'ROS_AUTOMATIC_DISCOVERY_RANGE=SUBNET to reach the lab network)')

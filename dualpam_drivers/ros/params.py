@@ -26,6 +26,7 @@ object into the node.  `ValidatedParameters` then
   (the executor runs parameter services between sample callbacks).
 """
 import math
+import weakref
 from collections.abc import Callable, Sequence
 
 from rcl_interfaces.msg import (
@@ -50,6 +51,25 @@ def _number(text: str) -> float | None:
     except ValueError:
         return None
     return x if math.isfinite(x) else None
+
+
+#: Each node's specs by name, over all its `ValidatedParameters` tables (its pre-set callback).
+_TABLES: 'weakref.WeakKeyDictionary[Node, dict]' = weakref.WeakKeyDictionary()
+
+
+def _as_declared(specs: dict, params: list) -> list:
+    """`params` with an integer, or a string that reads as a finite number, given for a float
+    parameter of `specs` turned into that float (the node's pre-set callback)."""
+    out = []
+    for p in params:
+        spec = specs.get(p.name)
+        if spec is not None and spec.kind is float:
+            if p.type_ == Parameter.Type.INTEGER:
+                p = Parameter(p.name, Parameter.Type.DOUBLE, float(p.value))
+            elif p.type_ == Parameter.Type.STRING and (x := _number(p.value)) is not None:
+                p = Parameter(p.name, Parameter.Type.DOUBLE, x)
+        out.append(p)
+    return out
 
 
 def descriptor(spec: ParamSpec) -> ParameterDescriptor:
@@ -142,21 +162,13 @@ class ValidatedParameters:
             raise ValueError(f'{node.get_name()}: invalid parameters: {exc}') from exc
         if apply is not None:
             apply(self.config)
-        node.add_pre_set_parameters_callback(self._pre_set)
+        tables = _TABLES.get(node)
+        if tables is None:           # rclpy concatenates what each pre-set callback returns:
+            tables = _TABLES[node] = {}      # one per node, for all of its tables
+            node.add_pre_set_parameters_callback(lambda params: _as_declared(tables, params))
+        tables.update(self._specs)
         node.add_on_set_parameters_callback(self._on_set)
         node.add_post_set_parameters_callback(self._post_set)
-
-    def _pre_set(self, params):
-        out = []
-        for p in params:
-            spec = self._specs.get(p.name)
-            if spec is not None and spec.kind is float:
-                if p.type_ == Parameter.Type.INTEGER:
-                    p = Parameter(p.name, Parameter.Type.DOUBLE, float(p.value))
-                elif p.type_ == Parameter.Type.STRING and (x := _number(p.value)) is not None:
-                    p = Parameter(p.name, Parameter.Type.DOUBLE, x)
-            out.append(p)
-        return out
 
     def _candidate(self, params):
         values = dict(self.values)

@@ -40,6 +40,7 @@ from dualpam_drivers.errors import EXIT_USAGE, CommandError
 from dualpam_drivers.ros import dds_transport
 from dualpam_drivers.ros.stop_signals import stop_request
 from dualpam_drivers.ros.teardown import destroy_nodes, detach_discovery_listener
+from dualpam_drivers.topics import DIAGNOSTICS, in_graph
 
 __all__ = ['DIAGNOSTICS_PERIOD_S', 'EXECUTORS', 'SPIN_TIMEOUT_S', 'STOP_CHECK_S',
            'CycleMonitor', 'any_done',
@@ -205,7 +206,8 @@ def run_self_looping_node(make_node: Callable[[Context], Node], argv: Sequence[s
 
 
 class CycleMonitor:
-    """One node's cycle statistics, published as `diagnostic_msgs/DiagnosticArray` at 1 Hz.
+    """One node's cycle statistics, published as `diagnostic_msgs/DiagnosticArray` at 1 Hz on
+    ``diagnostics`` of the node's graph (namespace `graph_ns`: ``/diagnostics`` in the root).
 
     Call ``t0 = begin()`` when a cycle's input arrives and ``end(t0, input_age_s)`` when its
     output is out; `fault(kind)` counts a fault.  Each report gives, over the last period: the
@@ -216,13 +218,13 @@ class CycleMonitor:
     stalled lockstep graph still reports.
     """
 
-    def __init__(self, node: Node, extra: Callable[[], dict] | None = None,
+    def __init__(self, node: Node, graph_ns: str, extra: Callable[[], dict] | None = None,
                  error: Callable[[], str | None] | None = None,
                  period_s: float = DIAGNOSTICS_PERIOD_S) -> None:
         self._node = node
         self._extra = extra
         self._error = error
-        self._pub = node.create_publisher(DiagnosticArray, '/diagnostics', 10)
+        self._pub = node.create_publisher(DiagnosticArray, in_graph(graph_ns, DIAGNOSTICS), 10)
         self._clock = Clock(clock_type=ClockType.STEADY_TIME)
         self._timer = node.create_timer(period_s, self._report, clock=self._clock)
         self.total_cycles = 0

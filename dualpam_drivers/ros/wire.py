@@ -110,10 +110,13 @@ def set_time(time_msg: Time, ns: int) -> None:
 
 
 # --- messages ---------------------------------------------------------------------------------
-def joint_state(stamp: int, names: Sequence[str], values: Iterable[float]) -> JointState:
-    """A JointState stamped `stamp` (ns) with `names` and float `values` in ``position``."""
+def joint_state(stamp: int, names: Sequence[str], values: Iterable[float],
+                frame_id: str = '') -> JointState:
+    """A JointState stamped `stamp` (ns) with `names` and float `values` in ``position``;
+    `frame_id` is the graph identity (`dualpam_drivers.sampling.graph_membership`)."""
     msg = JointState()
     set_stamp(msg.header, stamp)
+    msg.header.frame_id = frame_id
     msg.name = list(names)
     msg.position = [float(v) for v in values]
     return msg
@@ -144,6 +147,11 @@ class JointStateRing:
         self._n = len(names)
         self._i = 0
 
+    @property
+    def messages(self) -> list[JointState]:
+        """The ring's messages (to give them a ``header.frame_id``)."""
+        return list(self._msgs)
+
     def fill(self, stamp: int, values: Sequence[float]) -> JointState:
         """The next message, stamped `stamp` (ns) with `values` (floats, one per name)."""
         if len(values) != self._n:
@@ -158,17 +166,19 @@ class JointStateRing:
 
 
 class FluidPressureRing:
-    """`count` preallocated FluidPressures of frame `frame_id`, refilled in turn, as
-    `JointStateRing` (the same rule: a message handed out stays unchanged for the next
-    ``count - 1`` calls of `fill`)."""
+    """`count` preallocated FluidPressures, refilled in turn, as `JointStateRing` (the same
+    rule: a message handed out stays unchanged for the next ``count - 1`` calls of `fill`)."""
 
-    def __init__(self, frame_id: str = '', count: int = 2) -> None:
+    def __init__(self, count: int = 2) -> None:
         if count < 2:
             raise ValueError(f'count must be >= 2, got {count!r}')
         self._msgs = [FluidPressure() for _ in range(count)]
-        for msg in self._msgs:
-            msg.header.frame_id = frame_id
         self._i = 0
+
+    @property
+    def messages(self) -> list[FluidPressure]:
+        """The ring's messages (to give them a ``header.frame_id``)."""
+        return list(self._msgs)
 
     def fill(self, stamp: int, p_pa_abs: float) -> FluidPressure:
         """The next message, stamped `stamp` (ns), `p_pa_abs` in Pa absolute (variance 0)."""
@@ -180,7 +190,8 @@ class FluidPressureRing:
 
 
 def fluid_pressure(stamp: int, p_pa_abs: float, frame_id: str = '') -> FluidPressure:
-    """A FluidPressure stamped `stamp` (ns), `p_pa_abs` in Pa absolute (variance 0: unknown)."""
+    """A FluidPressure stamped `stamp` (ns), `p_pa_abs` in Pa absolute (variance 0: unknown);
+    `frame_id` is the graph identity."""
     msg = FluidPressure()
     set_stamp(msg.header, stamp)
     msg.header.frame_id = frame_id

@@ -50,8 +50,11 @@ from diagnostic_msgs.msg import DiagnosticArray
 from dualpam_drivers import rig
 from dualpam_drivers.errors import CommandError
 from dualpam_drivers.interrupts import run_interruptible
+from dualpam_drivers.namespace_option import add_namespace_option
+from dualpam_drivers.ros.graph_claim import claim
 from dualpam_drivers.ros.runtime import diagnostic_values, make_executor
 from dualpam_drivers.ros.teardown import destroy_nodes
+from dualpam_drivers.topics import DIAGNOSTICS, in_graph, push_namespace
 from dualpam_sim.graph.bench_floor import measure_floor, measure_round_trip
 from dualpam_sim.graph.bench_processes import start_worker, stop_workers
 from dualpam_sim.graph.bench_skeleton import SkeletonResult, measure_skeleton
@@ -118,6 +121,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                              'the real-time runs; 0: normal scheduling')
     add_pin_option(parser)
     add_doc_option(parser, DOC_BLOCK)
+    add_namespace_option(parser)
 
 
 def process_usage(pid: int) -> tuple[float, float]:
@@ -134,17 +138,24 @@ def process_usage(pid: int) -> tuple[float, float]:
 
 
 class DiagnosticsProbe:
-    """A node in this process that keeps the newest /diagnostics status of every node."""
+    """A node in this process that keeps the newest /diagnostics status of every node of the
+    graph in `namespace` (``/`` by default)."""
 
-    def __init__(self) -> None:
+    def __init__(self, namespace: str = '/') -> None:
+        self.namespace = namespace
         self.context = rclpy.Context()
         rclpy.init(context=self.context)
         self.node = rclpy.create_node('bench_graph_probe', context=self.context)
         self.latest = {}                 # node name -> (wall time, values)
         self.history = {}                # node name -> [(wall time, values)]
-        self.node.create_subscription(DiagnosticArray, '/diagnostics', self._on_msg, 50)
+        self.node.create_subscription(DiagnosticArray, in_graph(namespace, DIAGNOSTICS),
+                                      self._on_msg, 50)
         self.executor = make_executor('events', self.context)
         self.executor.add_node(self.node)
+
+    def name(self, node: str) -> str:
+        """The full name of the graph's node `node` (``/plant``, ``/pam_a/position_loop``)."""
+        return in_graph(self.namespace, node)
 
     def _on_msg(self, msg: DiagnosticArray) -> None:
         now = time.monotonic()
@@ -189,7 +200,8 @@ class DiagnosticsProbe:
         skip = _NOT_SAMPLED if lockstep else _NOT_SAMPLED + ('/clock',)
         found = set(node.get_node_names_and_namespaces())
         if nodes is None:
-            nodes = {graph_name(exe, ns): (exe, ns) for exe, ns in GRAPH}
+            nodes = {graph_name(exe, ns): (exe, push_namespace(self.namespace, ns))
+                     for exe, ns in GRAPH}
         out = {}
         for name, (exe, ns) in nodes.items():
             if (exe, ns) not in found:
@@ -211,17 +223,18 @@ class DiagnosticsProbe:
         rclpy.try_shutdown(context=self.context)
 
 
-def _options(rate: float, seconds: float, warmup: float, lockstep: bool = False,
-             rt_priority: int = 0, pin: tuple = ()) -> GraphOptions:
-    """Real time: the plant runs until stopped; lockstep: `seconds` of simulated time."""
+def _options(probe: 'DiagnosticsProbe', rate: float, seconds: float, warmup: float,
+             lockstep: bool = False, rt_priority: int = 0, pin: tuple = ()) -> GraphOptions:
+    """Real time: the plant runs until stopped; lockstep: `seconds` of simulated time; in the
+    probe's namespace."""
     skip = 0 if lockstep else int(warmup * rate)
     return GraphOptions(lockstep=lockstep, duration_s=seconds if lockstep else 0.0,
                         sample_rate_hz=rate, overrides=(('statistics_skip_samples', skip),),
-                        rt_priority=rt_priority, pin_cpus=pin)
+                        rt_priority=rt_priority, pin_cpus=pin, namespace=probe.namespace)
 
 
 def _driver_result(probe: DiagnosticsProbe) -> dict | None:
-    entry = probe.latest.get('/daq_driver')
+    entry = probe.latest.get(probe.name('/daq_driver'))
     if entry is None:
         return None
     v = entry[1]
@@ -238,7 +251,8 @@ def _rtf(probe: DiagnosticsProbe, period_s: float) -> float:
     middleware delivers after `reset` (a larger count than the new plant's) ends before the
     last drop of the count.  Taking it as the first entry made the factor negative.
     """
-    hist = [(t, v['samples']) for t, v in probe.history.get('/plant', []) if v['samples'] > 0]
+    hist = [(t, v['samples']) for t, v in probe.history.get(probe.name('/plant'), [])
+            if v['samples'] > 0]
     drops = [i for i in range(1, len(hist)) if hist[i][1] < hist[i - 1][1]]
     if drops:
         hist = hist[drops[-1]:]
@@ -286,7 +300,7 @@ def _lockstep_wait(probe: DiagnosticsProbe, seconds: float,
     limit = seconds * 10 + 60
     wiring = probe.wait_for_graph(alive, lockstep=True)
     # the plant reports once it is stepping: every endpoint is matched by then
-    probe.spin_for(limit, until=lambda: '/plant' in probe.latest or not alive())
+    probe.spin_for(limit, until=lambda: probe.name('/plant') in probe.latest or not alive())
     if alive():
         wiring = probe.wiring(lockstep=True)
     probe.spin_for(limit - (time.monotonic() - t0), until=lambda: not alive())
@@ -309,7 +323,7 @@ def run_separate(probe: DiagnosticsProbe, rate: float, seconds: float, warmup: f
     """One run of the graph, one process per node (`pin`: CPUs of the critical ones);
     returns a result dict."""
     probe.reset()
-    opts = _options(rate, seconds, warmup, lockstep, rt_priority, pin)
+    opts = _options(probe, rate, seconds, warmup, lockstep, rt_priority, pin)
     with ProcessGraph(opts, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL) as graph:
         plant = graph.procs['plant']
         if lockstep:
@@ -320,7 +334,7 @@ def run_separate(probe: DiagnosticsProbe, rate: float, seconds: float, warmup: f
                                           lambda: plant.poll() is None,
                                           {n: p.pid for n, p in graph.procs.items()})
             wiring = probe.wiring(lockstep=False)
-            rates = _cycle_rates(probe, {n: '/' + n for n in graph.procs}, since)
+            rates = _cycle_rates(probe, {n: probe.name('/' + n) for n in graph.procs}, since)
     return {'driver': _driver_result(probe), 'rtf': _rtf(probe, 1.0 / rate), 'wall_s': wall,
             'usage': usage, 'wiring': wiring, 'rates': rates if not lockstep else {}}
 
@@ -336,7 +350,7 @@ def run_single(probe: DiagnosticsProbe, rate: float, seconds: float, warmup: flo
     """One run of the whole graph in one process of its own (on the CPUs `pin`, if any);
     returns a result dict."""
     probe.reset()
-    opts = _options(rate, seconds, warmup, lockstep, rt_priority)
+    opts = _options(probe, rate, seconds, warmup, lockstep, rt_priority)
     proc = multiprocessing.get_context('spawn').Process(
         target=_single_process_graph, args=(opts,), name='dualpam-graph')
     proc.start()
@@ -349,7 +363,7 @@ def run_single(probe: DiagnosticsProbe, rate: float, seconds: float, warmup: flo
             wall, usage, since = _measure(probe, rate, seconds, warmup, proc.is_alive,
                                           {'graph': proc.pid})
             wiring = probe.wiring(lockstep=False)
-            rates = _cycle_rates(probe, {'graph': '/plant'}, since)
+            rates = _cycle_rates(probe, {'graph': probe.name('/plant')}, since)
     finally:
         stop_workers([proc])             # the graph stops cleanly (the driver vents)
     return {'driver': _driver_result(probe), 'rtf': _rtf(probe, 1.0 / rate), 'wall_s': wall,
@@ -598,8 +612,9 @@ def run(args: argparse.Namespace) -> int:
     pin = pin_cpus(args.pin)
     if args.rt_priority:
         check_fifo_permitted(args.rt_priority)
-    return run_interruptible('dualpam bench graph', lambda: _measure_all(args, rates, pin),
-                             left='nothing measured')
+    with claim(args.namespace, 'a benchmark'):
+        return run_interruptible('dualpam bench graph', lambda: _measure_all(args, rates, pin),
+                                 left='nothing measured')
 
 
 def _measure_all(args: argparse.Namespace, rates: list, pin: tuple) -> int:
@@ -609,7 +624,7 @@ def _measure_all(args: argparse.Namespace, rates: list, pin: tuple) -> int:
                'sweep_duration_s': args.sweep_duration, 'lockstep': {},
                'lockstep_duration_s': args.lockstep_duration, 'skeleton': {},
                'skeleton_duration_s': args.skeleton_duration}
-    probe = DiagnosticsProbe()
+    probe = DiagnosticsProbe(args.namespace)
     try:
         print(f'# dualpam bench graph: {args.rate:g} Hz, {args.duration:g} s, separate processes '
               f'(load average before: {load_before:.2f} on {os.cpu_count()} cores)')

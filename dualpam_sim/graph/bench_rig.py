@@ -34,6 +34,8 @@ from std_srvs.srv import Trigger
 from dualpam_drivers.daq.rig_config import load_rig_file
 from dualpam_drivers.errors import CommandError
 from dualpam_drivers.interrupts import run_interruptible
+from dualpam_drivers.namespace_option import add_namespace_option
+from dualpam_drivers.ros.graph_claim import claim
 from dualpam_sim.graph import rig_critical
 from dualpam_sim.graph.bench_graph import DiagnosticsProbe
 from dualpam_sim.graph.bringup import DRIVER, ProcessGraph
@@ -65,19 +67,20 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         metavar='N', help='SCHED_FIFO priority of the driver + pressure-loops '
                                           'process (0: normal scheduling)')
     add_doc_option(parser, DOC_BLOCK)
+    add_namespace_option(parser)
 
 
 def _rig_file(board: FakeBoard, path: Path) -> Path:
     """config/rig.yaml with the fake board's library and the angle on an AI channel."""
     doc = yaml.safe_load(Path(default_rig_file()).read_text(encoding='utf-8'))
-    doc['/daq_driver']['ros__parameters']['rig'].update(
+    doc['/**/daq_driver']['ros__parameters']['rig'].update(
         library=str(board.library), angle_source='ai', angle_cal_raw_2=4.5, guardian=True)
     path.write_text(yaml.safe_dump(doc), encoding='utf-8')
     return path
 
 
 def _arm(probe: DiagnosticsProbe, timeout_s: float = 60.0) -> None:
-    client = probe.node.create_client(Trigger, '/daq_driver/arm')
+    client = probe.node.create_client(Trigger, probe.name('/daq_driver/arm'))
     end = time.monotonic() + timeout_s
     message = 'no answer'
     while time.monotonic() < end:
@@ -94,8 +97,9 @@ def _arm(probe: DiagnosticsProbe, timeout_s: float = 60.0) -> None:
 
 def _driver_values(probe: DiagnosticsProbe, after: float) -> dict:
     """The driver's newest diagnostics values, from a report later than `after` (monotonic)."""
-    probe.spin_for(3.0, until=lambda: probe.latest.get('/daq_driver', (0.0,))[0] > after)
-    return probe.latest.get('/daq_driver', (math.nan, {}))[1]
+    driver = probe.name('/daq_driver')
+    probe.spin_for(3.0, until=lambda: probe.latest.get(driver, (0.0,))[0] > after)
+    return probe.latest.get(driver, (math.nan, {}))[1]
 
 
 def _guardian_vent_s(board: FakeBoard, cfg, graph: ProcessGraph) -> float:
@@ -114,17 +118,17 @@ def _guardian_vent_s(board: FakeBoard, cfg, graph: ProcessGraph) -> float:
     return math.nan
 
 
-def measure(duration_s: float, warmup_s: float, rt_priority: int) -> dict:
-    """One benchmark run (module docstring); a result dict."""
+def measure(duration_s: float, warmup_s: float, rt_priority: int, namespace: str = '/') -> dict:
+    """One benchmark run (module docstring) of the rig graph in `namespace`; a result dict."""
     with tempfile.TemporaryDirectory(prefix='dualpam-bench-rig-') as tmp:
         board = FakeBoard(build_fake_caio(tmp), Path(tmp) / 'board')
         rig_file = _rig_file(board, Path(tmp) / 'rig.yaml')
         cfg = load_rig_file(rig_file)
         rate = 500.0
         options = rig_options(str(rig_file), overrides=(
-            ('statistics_skip_samples', int(warmup_s * rate)),))
+            ('statistics_skip_samples', int(warmup_s * rate)),), namespace=namespace)
         emulator = RigEmulator(board, cfg)
-        probe = DiagnosticsProbe()
+        probe = DiagnosticsProbe(namespace)
         result = {'duration_s': duration_s, 'rt_priority': rt_priority}
         try:
             emulator.start()
@@ -212,7 +216,8 @@ def run(args: argparse.Namespace) -> int:
         if not getattr(args, name) > 0:
             raise CommandError(f'--{name} must be > 0, got {getattr(args, name)}')
     check_block(args.doc, DOC_BLOCK)
-    return run_interruptible(PROG, lambda: _measure_and_print(args), left='nothing measured')
+    with claim(args.namespace, 'a benchmark'):
+        return run_interruptible(PROG, lambda: _measure_and_print(args), left='nothing measured')
 
 
 def _measure_and_print(args: argparse.Namespace) -> int:
@@ -220,7 +225,7 @@ def _measure_and_print(args: argparse.Namespace) -> int:
     load_before = os.getloadavg()[0]
     print(f'# {PROG}: {args.duration:g} s at 500 Hz on the fake board and the rig emulator '
           f'(load average before: {load_before:.2f} on {os.cpu_count()} cores)', flush=True)
-    result = measure(args.duration, args.warmup, args.rt_priority)
+    result = measure(args.duration, args.warmup, args.rt_priority, args.namespace)
     command = f'{PROG} --duration {args.duration:g} --rt-priority {args.rt_priority}'
     body = results_markdown(result, command, load_before)
     print(body)

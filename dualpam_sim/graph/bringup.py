@@ -24,7 +24,7 @@ import sys
 import time
 import traceback
 from collections.abc import Callable, Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Optional
 
@@ -33,8 +33,12 @@ from rclpy.parameter import Parameter
 from dualpam_control.core.compensator import Method
 from dualpam_drivers.daq.driver_config import SPECS as DRIVER_SPECS
 from dualpam_drivers.errors import EXIT_USAGE, CommandError
+from dualpam_drivers.namespace_option import add_namespace_option
+from dualpam_drivers.ros.graph_claim import claim
 from dualpam_drivers.ros.runtime import run_nodes
 from dualpam_drivers.ros.stop_signals import StopRequest, stop_request
+from dualpam_drivers.sampling.graph_membership import draw_graph_id
+from dualpam_drivers.topics import clock_remap, push_namespace
 from dualpam_sim.graph.child_processes import spawn, stop_processes
 from dualpam_sim.graph.cpu_pinning import add_pin_option, pin_cpus, pin_prefix
 from dualpam_sim.graph.fifo_priority import check_fifo_permitted, rt_priority
@@ -57,7 +61,8 @@ if TYPE_CHECKING:
 
 __all__ = ['DRIVER', 'POLL_S', 'STOP_GRACE_S', 'GraphOptions', 'ProcessGraph',
            'check_timeout', 'default_params_file', 'driver_vent_v', 'node_command',
-           'node_factories', 'node_process', 'options_from_args', 'plant_params_file',
+           'node_factories', 'node_process',
+           'options_from_args', 'plant_params_file', 'recorder_command',
            'report_end', 'run_ending', 'run_graph', 'run_processes', 'run_single_process']
 
 #: The graph name of the DAQ driver: stopped first, vented for when it dies.
@@ -105,13 +110,26 @@ class GraphOptions:
     start_delay_s: float = 0.0       # then this wall time before its first sample
     plant_params_file: str = ''      # the plant's constants (dualpam calibrate's YAML);
                                      # '': built-in
+    namespace: str = '/'             # the graph's namespace: every node pushed into it
+    graph_id: str = field(default_factory=draw_graph_id)   # the run's identity, given to
+                                     # every node ('': the driver draws one, the others adopt)
 
     def files(self) -> tuple:
         return self.params_files or (default_params_file(),)
 
+    def node_namespace(self, ns: str) -> str:
+        """The ROS namespace of a graph node of namespace `ns` ('/', '/pam_a') in this run."""
+        return push_namespace(self.namespace, ns)
+
+    def ros_remaps(self) -> list:
+        """Remapping arguments every node of this run gets (its namespace's lockstep clock)."""
+        return list(clock_remap(self.namespace)) if self.lockstep else []
+
     def node_overrides(self, exe: str) -> list:
         """``[(name, value)]`` given to node `exe` on top of the params files."""
         out = [('lockstep', self.lockstep)]
+        if self.graph_id:
+            out.append(('graph_id', self.graph_id))
         if self.lockstep and exe != 'plant':
             out.append(('use_sim_time', True))
         if exe == 'plant':
@@ -145,13 +163,14 @@ def node_factories(options: GraphOptions, plant: Optional['Plant'] = None,
     for exe, ns in graph:
         module, class_name = NODES[exe]
         cls = getattr(importlib.import_module(module), class_name)
-        cli = ['--ros-args']
+        cli = ['--ros-args', *options.ros_remaps()]
         for f in options.files():
             cli += ['--params-file', f]
         kwargs = {'plant': plant} if exe == 'plant' and plant is not None else {}
         overrides = [Parameter(n, value=v) for n, v in options.node_overrides(exe)]
-        factories.append(lambda ctx, cls=cls, ns=ns, cli=cli, ov=overrides, kw=kwargs: cls(
-            context=ctx, namespace=ns, cli_args=cli, parameter_overrides=ov, **kw))
+        factories.append(lambda ctx, cls=cls, ns=options.node_namespace(ns), cli=cli,
+                         ov=overrides, kw=kwargs: cls(context=ctx, namespace=ns, cli_args=cli,
+                                                      parameter_overrides=ov, **kw))
     return factories
 
 
@@ -161,14 +180,24 @@ def node_process(exe: str) -> list:
     return [sys.executable, '-m', 'dualpam_drivers.ros.executable', NODES[exe][0]]
 
 
+def recorder_command(bag, namespace: str) -> list:
+    """argv of the recorder of the graph in `namespace` into directory `bag`: in the graph's
+    namespace, recording that graph only (``graph_only``)."""
+    cmd = node_process('recorder') + ['--ros-args', '-p', f'output:={bag}',
+                                      '-p', 'graph_only:=true']
+    if namespace != '/':
+        cmd += ['-r', f'__ns:={namespace}']
+    return cmd
+
+
 def node_command(exe: str, ns: str, options: GraphOptions) -> list:
     """argv that runs node executable `exe` of the graph in its own process (this Python)."""
     cmd = pin_prefix(exe, options.pin_cpus)
     if options.rt_priority and exe in CRITICAL:
         cmd += ['chrt', '--fifo', str(options.rt_priority)]
-    cmd += node_process(exe) + ['--ros-args']
-    if ns != '/':
-        cmd += ['-r', f'__ns:={ns}']
+    cmd += node_process(exe) + ['--ros-args', *options.ros_remaps()]
+    if options.node_namespace(ns) != '/':
+        cmd += ['-r', f'__ns:={options.node_namespace(ns)}']
     for f in options.files():
         cmd += ['--params-file', f]
     for name, value in options.node_overrides(exe):
@@ -179,7 +208,8 @@ def node_command(exe: str, ns: str, options: GraphOptions) -> list:
 def driver_vent_v(options: GraphOptions) -> float:
     """The driver's ``vent_v`` [V] in the graph of `options` (its params files, then the
     overrides; else the parameter's default): what the supervisor writes for a dead driver."""
-    given = given_values(options.files(), ((DRIVER, '/'),), options.node_overrides)[DRIVER]
+    given = given_values(options.files(), ((DRIVER, '/'),), options.node_overrides,
+                         options.namespace)[DRIVER]
     return float(given.get('vent_v', next(s.default for s in DRIVER_SPECS
                                           if s.name == 'vent_v')))
 
@@ -230,7 +260,8 @@ class ProcessGraph:
         self._extra = dict(extra or {})
         self._vent_v = driver_vent_v(options)
         self._vented_for = None          # the dead driver process the link was vented for
-        self._link_vent = SimLinkVent() if dead_driver is None else None
+        self._link_vent = (SimLinkVent(options.namespace, options.graph_id)
+                           if dead_driver is None else None)
         self._dead_driver = dead_driver or self._vent_sim_link
         self.procs = {name: spawn(argv, **self._popen)
                       for name, argv in {**self._nodes, **self._extra}.items()}
@@ -371,6 +402,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument('--timeout', type=float, default=0.0, metavar='S',
                         help='wall-clock limit, s: stop the graph (the driver first) and exit '
                              '1 if the run has not ended by then; 0: none')
+    add_namespace_option(parser)
     add_plant_params_option(parser)
 
 
@@ -390,7 +422,7 @@ def options_from_args(args: argparse.Namespace) -> GraphOptions:
                         sample_rate_hz=args.rate, executor=args.executor,
                         rt_priority=args.rt_priority, pin_cpus=pin_cpus(args.pin),
                         start_subscribers=args.start_subscribers, start_delay_s=args.start_delay,
-                        plant_params_file=plant_params_file(args))
+                        plant_params_file=plant_params_file(args), namespace=args.namespace)
 
 
 def _report(nodes, wall_s):
@@ -545,6 +577,7 @@ def run(args: argparse.Namespace) -> int:
     stop_request()                   # Ctrl-C from here on is a stop request, never a traceback
     options = options_from_args(args)
     check_graph_parameters(options)
-    end = run_graph(options, single_process=args.single_process, respawn=args.respawn,
-                    timeout_s=args.timeout)
+    with claim(options.namespace):
+        end = run_graph(options, single_process=args.single_process, respawn=args.respawn,
+                        timeout_s=args.timeout)
     return report_end('dualpam sim', end)

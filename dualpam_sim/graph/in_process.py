@@ -25,6 +25,7 @@ from dualpam_drivers import rig, units
 from dualpam_drivers.ros import wire
 from dualpam_drivers.ros.runtime import make_executor
 from dualpam_drivers.ros.teardown import destroy_nodes
+from dualpam_drivers.topics import in_graph
 from dualpam_sim.graph.bringup import GraphOptions, node_factories
 
 __all__ = ['CLOSE_SPINS', 'GraphRecorder', 'run_in_process']
@@ -34,12 +35,17 @@ CLOSE_SPINS = 20
 
 
 class GraphRecorder(Node):
-    """Subscribes (reliable, deep queue) to every sampled topic and keeps values by stamp."""
+    """Subscribes (reliable, deep queue) to every sampled topic of the graph in `graph_ns` and
+    keeps values by stamp; with `graph_id`, only the messages of that graph (a foreign one is
+    counted in `foreign`)."""
 
-    def __init__(self, p_atm_pa: float = rig.P_ATM_PA, **kwargs):
+    def __init__(self, graph_ns: str = '/', graph_id: str = '', p_atm_pa: float = rig.P_ATM_PA,
+                 **kwargs):
         super().__init__('graph_recorder', **kwargs)
         self._p_atm = p_atm_pa
+        self._ns, self._graph_id = graph_ns, graph_id
         self.rows = {}
+        self.foreign = 0
         qos = rclpy.qos.QoSProfile(depth=1000, reliability=rclpy.qos.ReliabilityPolicy.RELIABLE)
         self._sub(JointState, wire.JOINT_STATES, 'theta', qos,
                   lambda m: units.rad_to_deg(wire.first_position(m)))
@@ -61,8 +67,11 @@ class GraphRecorder(Node):
 
     def _sub(self, msg_type, topic, key, qos, convert):
         def cb(msg):
+            if self._graph_id and msg.header.frame_id != self._graph_id:
+                self.foreign += 1
+                return
             self.rows.setdefault(wire.stamp_ns(msg.header), {})[key] = convert(msg)
-        self.create_subscription(msg_type, topic, cb, qos)
+        self.create_subscription(msg_type, in_graph(self._ns, topic), cb, qos)
 
     def record(self, **metadata) -> RunRecord:
         """The samples with an angle, sorted by stamp, as a `RunRecord` (NaN where a signal
@@ -124,12 +133,13 @@ def run_in_process(options: GraphOptions, extra_nodes: Sequence[Callable] = (),
     rclpy.init(context=context)
     nodes, extra, recorder, ex = [], [], None, None
     try:
-        recorder = GraphRecorder(context=context)
+        recorder = GraphRecorder(options.namespace, options.graph_id, context=context)
         nodes = [f(context) for f in node_factories(options, plant)]
         by_name = {n.get_fully_qualified_name(): n for n in nodes}
-        loop = _parameters(by_name['/pam_a/position_loop'])
+        loop = _parameters(by_name[options.node_namespace('/pam_a') + '/position_loop'])
         metadata = dict(
-            reference=recorded_reference(_parameters(by_name['/reference'])),
+            reference=recorded_reference(_parameters(
+                by_name[options.node_namespace('/').rstrip('/') + '/reference'])),
             method=loop['method'], kp0_kpa_per_deg=loop['kp0_kpa_per_deg'], seed=options.seed,
             source='node graph in one process' + (' (lockstep)' if options.lockstep else ''),
             time_origin='stamp 0')

@@ -22,6 +22,7 @@ from sensor_msgs.msg import JointState
 
 from dualpam_drivers.ros import wire
 from dualpam_drivers.ros.teardown import destroy_nodes
+from dualpam_drivers.topics import in_graph
 
 __all__ = ['LINK_VENT_HOLD_S', 'LINK_VENT_PERIOD_S', 'LINK_VENT_WAIT_S', 'SimLinkVent']
 
@@ -39,16 +40,24 @@ class SimLinkVent:
 
     Make it when the graph starts; call `vent` when the driver died, `close` at the end
     (idempotent).  It uses a ROS context of its own and installs no signal handlers.
+
+    Parameters
+    ----------
+    graph_ns : str
+        The graph's namespace: the link is ``plant/analog_outputs`` in it.
+    graph_id : str
+        The graph's identity: the vent carries it, so that the plant takes it as its driver's.
     """
 
-    def __init__(self):
+    def __init__(self, graph_ns: str, graph_id: str):
+        self._graph_ns, self._graph_id = graph_ns, graph_id
         self._context = rclpy.Context()
         rclpy.init(args=[], context=self._context,
                    signal_handler_options=SignalHandlerOptions.NO)
         try:
             self._node = rclpy.create_node('graph_supervisor', context=self._context)
-            self._pub = self._node.create_publisher(JointState, wire.ANALOG_OUTPUTS,
-                                                    wire.SAMPLE_PUB_QOS)
+            self._pub = self._node.create_publisher(
+                JointState, in_graph(graph_ns, wire.ANALOG_OUTPUTS), wire.SAMPLE_PUB_QOS)
         except BaseException:
             rclpy.try_shutdown(context=self._context)
             raise
@@ -63,7 +72,8 @@ class SimLinkVent:
         """
         newest = []
         sub = self._node.create_subscription(
-            JointState, wire.ANALOG_INPUTS, lambda m: newest.append(wire.stamp_ns(m.header)),
+            JointState, in_graph(self._graph_ns, wire.ANALOG_INPUTS),
+            lambda m: newest.append(wire.stamp_ns(m.header)),
             QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE))
         executor = SingleThreadedExecutor(context=self._context)
         executor.add_node(self._node)
@@ -73,7 +83,7 @@ class SimLinkVent:
                 executor.spin_once(timeout_sec=0.01)
             matched = self._pub.get_subscription_count() > 0
             msg = wire.joint_state(newest[-1] if newest else 0, wire.AO_CHANNELS,
-                                   (vent_v, vent_v))
+                                   (vent_v, vent_v), frame_id=self._graph_id)
             hold = time.monotonic() + LINK_VENT_HOLD_S
             while time.monotonic() < hold:
                 self._pub.publish(msg)

@@ -31,13 +31,15 @@ from dualpam_control.evaluation.output_files import check_output_dir
 from dualpam_control.tools import score
 from dualpam_drivers.errors import CommandError
 from dualpam_drivers.interrupts import run_interruptible
+from dualpam_drivers.namespace_option import add_namespace_option
+from dualpam_drivers.ros.graph_claim import claim
 from dualpam_drivers.ros.stop_signals import StopRequest, stop_request
 from dualpam_sim.graph.bringup import (
     GraphOptions,
     check_timeout,
     default_params_file,
-    node_process,
     plant_params_file,
+    recorder_command,
     report_end,
     run_graph,
 )
@@ -71,10 +73,6 @@ def reference_duration_s(values: dict) -> float:
     return ReferenceConfig.from_values(values).generator.duration_s
 
 
-def _start_recorder(bag: Path) -> subprocess.Popen:
-    return spawn(node_process('recorder') + ['--ros-args', '-p', f'output:={bag}'])
-
-
 def _recorder_started(recorder: subprocess.Popen, stop: StopRequest) -> RunEnd | None:
     """Give the recorder `RECORDER_START_S`; None if it is up, else how the run ends."""
     end = time.monotonic() + RECORDER_START_S
@@ -99,7 +97,7 @@ def _close_recorder(recorder: subprocess.Popen, bag: Path) -> None:
 
 def main_job(out: Path, method: str = Method.PID_AF.value, seed: int = 0,
              params_files: Sequence[str] = (), processes: bool = False,
-             timeout_s: float = 0.0, plant_params_file: str = '') -> int:
+             timeout_s: float = 0.0, plant_params_file: str = '', namespace: str = '/') -> int:
     """Run, record and score one simulated closed-loop run; returns the exit code.
 
     Parameters
@@ -118,6 +116,9 @@ def main_job(out: Path, method: str = Method.PID_AF.value, seed: int = 0,
         Wall-clock limit of the graph's run, s (0: none).
     plant_params_file : str
         The plant's constants (a ``dualpam calibrate`` YAML, absolute path); '': built-in.
+    namespace : str
+        The graph's namespace (absolute; '/' is the root): the run is refused if a graph runs
+        there already, and the bag holds this graph's topics only.
 
     Returns 0 when the run finished and was scored; 130 or 143 when SIGINT or SIGTERM stopped
     it, 1 when a fault did (a node or the recorder died, the time limit): the bag then holds
@@ -133,21 +134,22 @@ def main_job(out: Path, method: str = Method.PID_AF.value, seed: int = 0,
     options = GraphOptions(params_files=(default_params_file(), *params_files), lockstep=True,
                            seed=seed, method=method, start_subscribers=START_SUBSCRIBERS,
                            start_delay_s=PLANT_START_DELAY_S,
-                           plant_params_file=plant_params_file)
+                           plant_params_file=plant_params_file, namespace=namespace)
     duration_s = reference_duration_s(check_graph_parameters(options, prog=PROG)['reference'])
     options = replace(options, duration_s=duration_s)
-    out.mkdir(parents=True, exist_ok=True)
-    recorder = _start_recorder(bag)
-    try:
-        end = _recorder_started(recorder, stop)
-        if end is None:
-            print(f'{PROG}: {method}, {duration_s:g} s of simulated time in lockstep, '
-                  f'recording to {bag}', flush=True)
-            end = run_graph(options, single_process=not processes, timeout_s=timeout_s,
-                            needs={'recorder': recorder}, prog=PROG)
-        recorder_died = recorder.poll() is not None
-    finally:
-        _close_recorder(recorder, bag)
+    with claim(namespace):
+        out.mkdir(parents=True, exist_ok=True)
+        recorder = spawn(recorder_command(bag, namespace))
+        try:
+            end = _recorder_started(recorder, stop)
+            if end is None:
+                print(f'{PROG}: {method}, {duration_s:g} s of simulated time in lockstep, '
+                      f'recording to {bag}', flush=True)
+                end = run_graph(options, single_process=not processes, timeout_s=timeout_s,
+                                needs={'recorder': recorder}, prog=PROG)
+            recorder_died = recorder.poll() is not None
+        finally:
+            _close_recorder(recorder, bag)
     if not end.finished:
         report_end(PROG, end)
         if recorder_died:
@@ -163,7 +165,8 @@ def main_job(out: Path, method: str = Method.PID_AF.value, seed: int = 0,
         return EXIT_FAULT
 
     def scoring() -> int:            # nothing is powered now: a signal interrupts at once
-        print(score.score_to_files([str(bag)], score_dir).summary())
+        print(score.score_to_files([str(bag)], score_dir, options=score.ScoreOptions.in_namespace(
+            namespace)).summary())
         print(f'{PROG}: bag {bag}; table and plots in {score_dir}')
         return 0
     return run_interruptible(PROG, scoring, left=f'not scored; the bag {bag} is complete')
@@ -187,6 +190,7 @@ def add_arguments(parser) -> None:
     parser.add_argument('--timeout', type=float, default=0.0, metavar='S',
                         help='wall-clock limit of the run, s: stop the graph (the driver first) '
                              'and exit 1 if it has not ended by then; 0: none')
+    add_namespace_option(parser)
     add_plant_params_option(parser)
 
 
@@ -195,4 +199,4 @@ def run(args) -> int:
     out = Path(args.out or os.path.join(
         'out', datetime.now(timezone.utc).strftime('run-%Y%m%d-%H%M%S')))
     return main_job(out, args.method, args.seed, args.params_file, args.processes,
-                    args.timeout, plant_params_file(args))
+                    args.timeout, plant_params_file(args), args.namespace)

@@ -35,24 +35,30 @@ from dualpam_drivers.errors import CommandError
 from dualpam_drivers.parameters import checked_build, defaults
 from dualpam_drivers.ros import dds_transport
 from dualpam_drivers.ros.teardown import destroy_nodes
+from dualpam_drivers.sampling import graph_membership
+from dualpam_drivers.topics import push_namespace
 from dualpam_sim.graph.node_table import GRAPH, graph_name
 from dualpam_sim.physics import plant_config
 
 __all__ = ['NODE_TABLES', 'RCLPY_PARAMETERS', 'check_graph_parameters', 'check_node_values',
            'check_params_file', 'given_values', 'unknown_names']
 
+#: The graph identity every graph node declares (`dualpam_drivers.ros.graph_identity`).
+_GRAPH_TABLE = (graph_membership.SPECS, graph_membership.GraphConfig.from_values)
+#: The driver's read-only ``rig.*`` parameters, declared only with ``backend: contec``.
+_RIG_TABLE = (rig_config.SPECS, rig_config.RigConfig.from_values)
 #: Each graph executable's parameter tables: ``exe -> ((specs, build), ...)``, as its node
-#: declares them (`dualpam_drivers.ros.params.ValidatedParameters`).  The driver's second
-#: table, the read-only ``rig.*`` parameters, is declared only with ``backend: contec``.
+#: declares them (`dualpam_drivers.ros.params.ValidatedParameters`).
 NODE_TABLES = {
-    'plant': ((plant_config.SPECS, plant_config.PlantConfig.from_values),),
+    'plant': ((plant_config.SPECS, plant_config.PlantConfig.from_values), _GRAPH_TABLE),
     'daq_driver': ((driver_config.SPECS, driver_config.DriverConfig.from_values),
-                   (rig_config.SPECS, rig_config.RigConfig.from_values)),
-    'reference': ((reference_config.SPECS, reference_config.ReferenceConfig.from_values),),
+                   _GRAPH_TABLE, _RIG_TABLE),
+    'reference': ((reference_config.SPECS, reference_config.ReferenceConfig.from_values),
+                  _GRAPH_TABLE),
     'position_loop': ((position_loop_config.SPECS,
-                       position_loop_config.PositionLoopConfig.from_values),),
+                       position_loop_config.PositionLoopConfig.from_values), _GRAPH_TABLE),
     'pressure_loop': ((pressure_loop_config.SPECS,
-                       pressure_loop_config.PressureLoopConfig.from_values),),
+                       pressure_loop_config.PressureLoopConfig.from_values), _GRAPH_TABLE),
 }
 #: Parameters every rclpy node declares itself, and the prefix of rclpy's QoS overrides.
 RCLPY_PARAMETERS = ('use_sim_time', 'start_type_description_service')
@@ -64,7 +70,7 @@ _RCL_REASON = re.compile(r'Error: (.*?)(?:, at /|$)')
 def _tables(exe: str, values: Mapping) -> tuple:
     tables = NODE_TABLES[exe]
     if exe == 'daq_driver' and values.get('backend') != 'contec':
-        return tables[:1]
+        return tuple(t for t in tables if t is not _RIG_TABLE)
     return tables
 
 
@@ -142,10 +148,11 @@ def _bare_node(context, exe: str, ns: str, files: Sequence[str],
 
 
 def given_values(files: Sequence[str], graph: Sequence = GRAPH,
-                 overrides_of: Callable[[str], Sequence[tuple]] | None = None) -> dict:
+                 overrides_of: Callable[[str], Sequence[tuple]] | None = None,
+                 namespace: str = '/') -> dict:
     """``{graph_name: {name: value}}``: what each node of `graph` is given by the params
-    `files` (in order, as rcl resolves them for its name and namespace) and by
-    ``overrides_of(exe)`` (``[(name, value)]``, on top).
+    `files` (in order, as rcl resolves them for its name and namespace, pushed into the
+    graph's `namespace`) and by ``overrides_of(exe)`` (``[(name, value)]``, on top).
 
     Raises
     ------
@@ -169,7 +176,7 @@ def given_values(files: Sequence[str], graph: Sequence = GRAPH,
                                    f'{reason}') from None
         out = {}
         for exe, ns in graph:
-            node = _bare_node(context, exe, ns, files,
+            node = _bare_node(context, exe, push_namespace(namespace, ns), files,
                               overrides_of(exe) if overrides_of is not None else ())
             nodes.append(node)
             out[graph_name(exe, ns)] = {
@@ -192,7 +199,7 @@ def check_graph_parameters(options, graph: Sequence = GRAPH, prog: str = 'dualpa
     CommandError
         For a file that is not a params file, or a value a node would refuse (the node named).
     """
-    given = given_values(options.files(), graph, options.node_overrides)
+    given = given_values(options.files(), graph, options.node_overrides, options.namespace)
     values = {}
     for exe, ns in graph:
         name = graph_name(exe, ns)

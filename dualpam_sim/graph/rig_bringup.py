@@ -8,7 +8,12 @@ config/rig.yaml, loaded after config/dualpam.yaml; doc/rig.md).  Processes:
   (`rig_critical`), the 500 Hz critical path, with SCHED_FIFO at ``--rt-priority`` and
   ``mlockall`` where permitted (one warning line where not);
 - ``reference``, ``pam_a/position_loop``, ``pam_b/position_loop``: one process each;
-- ``recorder`` (unless ``--no-record``): every topic to the bag ``--bag``.
+- ``recorder`` (unless ``--no-record``): the graph's topics to the bag ``--bag``.
+
+``--namespace NAME`` pushes the whole graph into ``/NAME`` (a second actuator in the same
+domain); a graph already running in the domain and namespace is refused before anything
+starts (`graph_claim`).  Discovery stays on this machine (``ROS_AUTOMATIC_DISCOVERY_RANGE=
+LOCALHOST``) unless the user set a range; the first lines say which is in force.
 
 The rig starts disarmed (valves at ``rig.safe_v``): arm it with
 ``ros2 service call /daq_driver/arm std_srvs/srv/Trigger``.  Supervision is the simulated
@@ -25,6 +30,7 @@ import argparse
 import sys
 import time
 from collections.abc import Callable, Mapping, Sequence
+from dataclasses import replace
 from datetime import datetime, timezone
 from pathlib import Path
 from typing import Optional
@@ -32,7 +38,11 @@ from typing import Optional
 from dualpam_drivers.daq.contec.caio import Caio
 from dualpam_drivers.daq.rig_config import load_rig_file
 from dualpam_drivers.errors import EXIT_USAGE, CommandError
+from dualpam_drivers.namespace_option import add_namespace_option
+from dualpam_drivers.ros.dds_transport import localhost_unless_chosen
+from dualpam_drivers.ros.graph_claim import claim, domain_id
 from dualpam_drivers.ros.stop_signals import StopRequest, stop_request
+from dualpam_drivers.topics import push_namespace
 from dualpam_sim.graph import rig_critical
 from dualpam_sim.graph.bringup import (
     DRIVER,
@@ -42,7 +52,7 @@ from dualpam_sim.graph.bringup import (
     default_params_file,
     node_command,
     node_factories,
-    node_process,
+    recorder_command,
     report_end,
     run_ending,
 )
@@ -94,9 +104,9 @@ def critical_command(options: GraphOptions, rt_priority: int) -> list:
     cmd = [sys.executable, '-m', 'dualpam_drivers.ros.executable', rig_critical.MODULE,
            '--rt-priority', str(int(rt_priority))]
     # the driver's ROS arguments: they reach every node of the process (each ignores the
-    # others' names)
-    driver = node_command(DRIVER, '/', options)
-    return cmd + driver[driver.index('--ros-args'):]
+    # others' names); the namespace is the process's own option, pushed onto each node
+    driver = node_command(DRIVER, '/', replace(options, namespace='/'))
+    return cmd + ['--namespace', options.namespace] + driver[driver.index('--ros-args'):]
 
 
 def rig_processes(options: GraphOptions, rt_priority: int) -> dict:
@@ -128,6 +138,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument('--timeout', type=float, default=0.0, metavar='S',
                         help='wall-clock limit, s: stop (the driver first) and exit 1 if the '
                              'run has not ended by then; 0: none')
+    add_namespace_option(parser)
 
 
 def _ending(stop: StopRequest, needs: Mapping, duration_s: float,
@@ -162,7 +173,7 @@ def run_rig(options: GraphOptions, rt_priority: int = rig_critical.DEFAULT_RT_PR
     if bag is not None:
         if bag.exists():
             raise CommandError(f'{bag} exists already; choose another --bag')
-        extra['recorder'] = node_process('recorder') + ['--ros-args', '-p', f'output:={bag}']
+        extra['recorder'] = recorder_command(bag, options.namespace)
     with ProcessGraph(options, extra=extra, prog=PROG, nodes=rig_processes(options, rt_priority),
                       dead_driver=_dead_driver) as graph:
         needs = {name: graph.procs[name] for name in extra}
@@ -173,17 +184,22 @@ def run_rig(options: GraphOptions, rt_priority: int = rig_critical.DEFAULT_RT_PR
 
 def run(args: argparse.Namespace) -> int:
     """``dualpam rig``: check the rig file, start the graph, supervise, stop vent-first."""
+    discovery = localhost_unless_chosen()    # before any participant exists, children too
     rig_file = args.config
     cfg = load_rig_file(rig_file)        # one line and exit 2 before anything starts
     Caio(cfg.library)                    # the library loads (the boards open in the driver)
-    options = rig_options(rig_file, args.params_file)
+    options = rig_options(rig_file, args.params_file, namespace=args.namespace)
     check_graph_parameters(options, RIG_GRAPH, prog=PROG)
     bag = None
     if not args.no_record:
         stamp = datetime.now(timezone.utc).strftime('%Y%m%d_%H%M%S')
         bag = args.bag or Path(f'rig_{stamp}')
-    print(f'{PROG}: {cfg.ai_device} (AI) and {cfg.ao_device} (AO) through {cfg.library}; '
-          f'recording to {bag if bag is not None else "nothing (--no-record)"}; the rig starts '
-          'disarmed: ros2 service call /daq_driver/arm std_srvs/srv/Trigger', flush=True)
-    return report_end(PROG, run_rig(options, args.rt_priority, bag, args.duration,
-                                    args.timeout))
+    with claim(options.namespace, 'the rig'):
+        arm = push_namespace(options.namespace, '/daq_driver') + '/arm'
+        print(f'{PROG}: {cfg.ai_device} (AI) and {cfg.ao_device} (AO) through {cfg.library}; '
+              f'recording to {bag if bag is not None else "nothing (--no-record)"}; the rig '
+              f'starts disarmed: ros2 service call {arm} std_srvs/srv/Trigger', flush=True)
+        print(f'{PROG}: ROS_DOMAIN_ID {domain_id()}, namespace {options.namespace}, '
+              f'{discovery}', flush=True)
+        end = run_rig(options, args.rt_priority, bag, args.duration, args.timeout)
+    return report_end(PROG, end)

@@ -14,7 +14,7 @@ loop instead of at the start.
 Run by `dualpam rig` (`rig_bringup`) as::
 
     python -m dualpam_drivers.ros.executable dualpam_sim.graph.rig_critical \\
-        [--rt-priority N] --ros-args --params-file ... -p ...
+        [--rt-priority N] [--namespace NS] --ros-args --params-file ... -p ...
 
 The nodes close in reverse start order: the driver, started last, vents first.  At import
 this module loads only the standard library and `fifo_priority` (a launch file imports
@@ -78,6 +78,8 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog='rig_critical')
     parser.add_argument('--rt-priority', type=rt_priority, default=0, metavar='N',
                         help='SCHED_FIFO priority 1-99, with mlockall (0: neither)')
+    parser.add_argument('--namespace', default='/', metavar='NS',
+                        help="the graph's namespace (absolute), pushed onto every node")
     args = parser.parse_args(argv[1:cut])
     sys.setswitchinterval(SWITCH_INTERVAL_S)
     warning = realtime(args.rt_priority)
@@ -87,7 +89,13 @@ def main(argv: list[str] | None = None) -> int:
     from dualpam_control.nodes.pressure_loop import PressureLoopNode
     from dualpam_drivers.nodes.daq_driver import DaqDriverNode
     from dualpam_drivers.ros.runtime import run_nodes
-    factories = [lambda ctx, ns=ns: PressureLoopNode(context=ctx, namespace=ns)
+    from dualpam_drivers.topics import check_namespace, push_namespace
+    try:
+        graph_ns = check_namespace(args.namespace)
+    except ValueError as exc:
+        parser.error(str(exc))
+    factories = [lambda ctx, ns=push_namespace(graph_ns, ns): PressureLoopNode(context=ctx,
+                                                                              namespace=ns)
                  for ns in ('/pam_a', '/pam_b')]
-    factories.append(lambda ctx: DaqDriverNode(context=ctx))
+    factories.append(lambda ctx: DaqDriverNode(context=ctx, namespace=graph_ns))
     return run_nodes(factories, [argv[0]] + argv[cut:], prog=PROG)

@@ -16,6 +16,10 @@ message cannot stall the graph); after `lockstep_timeout_s` without an answer (o
 sample was answered) it steps with the held volts, so the driver's watchdog can act.  The same
 seed gives the same trajectory.
 
+The plant is part of the graph's identity (`GraphIdentity`): its samples carry it, it applies
+analog outputs that carry it only, and with ``graph_id`` empty it starts sampling once it has
+adopted the driver's.
+
 `duration_s` > 0 stops stepping after that many seconds of samples and sets `done`
 (the executable then exits).
 """
@@ -29,8 +33,10 @@ from sensor_msgs.msg import JointState
 
 from dualpam_drivers.ros import wire
 from dualpam_drivers.ros.executable import run_main
+from dualpam_drivers.ros.graph_identity import GraphIdentity
 from dualpam_drivers.ros.params import ValidatedParameters
 from dualpam_drivers.ros.runtime import CycleMonitor, run_nodes
+from dualpam_drivers.topics import in_graph
 from dualpam_sim.physics.plant import Plant
 from dualpam_sim.physics.plant_config import SPECS, PlantConfig
 from dualpam_sim.physics.plant_single import SinglePlant
@@ -63,14 +69,17 @@ class PlantNode(Node):
             self._reset = lambda: plant.reset()[0].tolist()
             self._step_plant = lambda a, b: plant.step((a, b))[0].tolist()
         self._ao = (INITIAL_AO_V, INITIAL_AO_V)
-        self._pub = self.create_publisher(JointState, wire.ANALOG_INPUTS,
-                                          wire.sample_pub_qos(self.lockstep))
-        self.create_subscription(JointState, wire.ANALOG_OUTPUTS, self._on_ao,
-                                 wire.sample_sub_qos(self.lockstep))
+        graph_ns = self.get_namespace()
+        self.monitor = CycleMonitor(self, graph_ns, extra=lambda: {
+            'samples': self.k + 1, 'lockstep_retries': self.retries})
         # one message reused for every sample: publish() serialises it at once
         self._msg = JointState(name=list(wire.AI_CHANNELS), position=[0.0, 0.0, 0.0])
-        self.monitor = CycleMonitor(self, extra=lambda: {'samples': self.k + 1,
-                                                         'lockstep_retries': self.retries})
+        self.graph = GraphIdentity(self, graph_ns, outgoing=(self._msg,))
+        self._outputs = in_graph(graph_ns, wire.ANALOG_OUTPUTS)
+        self._pub = self.create_publisher(JointState, in_graph(graph_ns, wire.ANALOG_INPUTS),
+                                          wire.sample_pub_qos(self.lockstep))
+        self.create_subscription(JointState, self._outputs, self._on_ao,
+                                 wire.sample_sub_qos(self.lockstep))
         self.retries = 0
         self.k = -1
         self.done = False
@@ -78,9 +87,9 @@ class PlantNode(Node):
         self._stamp = 0
         self._ai = None
         if self.lockstep:
-            self._pub_clock = self.create_publisher(ClockMsg, wire.CLOCK, 10)
+            self._pub_clock = self.create_publisher(ClockMsg, in_graph(graph_ns, wire.CLOCK), 10)
             self._clock_msg = ClockMsg()
-        if cfg.start_subscribers or cfg.start_delay_s > 0:
+        if cfg.start_subscribers or cfg.start_delay_s > 0 or not self.graph.known:
             self._ready_since = None
             self._start_timer = self.create_timer(
                 START_POLL_S, self._wait_to_start, clock=Clock(clock_type=ClockType.STEADY_TIME))
@@ -88,10 +97,11 @@ class PlantNode(Node):
             self._start()
 
     def _wait_to_start(self):
-        """Start once `start_subscribers` subscribe and `start_delay_s` has passed since."""
+        """Start once the graph's identity is known, `start_subscribers` subscribe and
+        `start_delay_s` has passed since."""
         cfg = self.params.config
         now = time.monotonic()
-        if (self._ready_since is None
+        if (self._ready_since is None and self.graph.known
                 and self._pub.get_subscription_count() >= cfg.start_subscribers):
             self._ready_since = now
         if self._ready_since is not None and now - self._ready_since >= cfg.start_delay_s:
@@ -149,6 +159,8 @@ class PlantNode(Node):
 
     # --- analog outputs -------------------------------------------------------------------
     def _on_ao(self, msg):
+        if not self.graph.ours(msg, self._outputs):
+            return
         volts = msg.position
         if len(volts) != 2 or not (math.isfinite(volts[0]) and math.isfinite(volts[1])):
             self.monitor.fault('invalid_analog_outputs')
