@@ -56,7 +56,7 @@ setup(
     # the C source of the fake libcaio that the rig emulator compiles (tests, bench rig)
     package_data={'dualpam_sim.rig_emulator': ['*.c']},
     data_files=data_files,
-    install_requires=['setuptools', 'numpy', 'pyyaml', 'mcap', 'zstandard', 'matplotlib'],
+    install_requires=['setuptools', 'numpy', 'numba', 'pyyaml', 'mcap', 'zstandard', 'matplotlib'],
     zip_safe=True,
     maintainer='dualpam developers',
     maintainer_email='dualpam@example.org',

@@ -1,4 +1,5 @@
-"""Property tests (hypothesis): K_P >= K_P(0), finite outputs, NaN samples change nothing.
+"""Property tests (hypothesis): K_P >= K_P(0), finite outputs, NaN samples change nothing,
+the compiled adaptive law equals its Python version.
 
 Domain of "every finite input": angles and pressures within +-1e9 (deg, kPa), stamps moving
 by -10 .. +10 ms per sample (so repeated and out-of-order stamps occur), dt of the pressure
@@ -11,7 +12,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from numpy.testing import assert_array_equal
 
-from dualpam_control.core.adaptive_gain import AdaptiveGain
+from dualpam_control.core.adaptive_gain import AdaptiveGainParams, adaptive_gain
 from dualpam_control.core.compensator import Compensator, CompensatorConfig
 from dualpam_control.core.outer_loop import PressureLimits
 from dualpam_control.core.pressure_loop import PressureLoop
@@ -21,15 +22,27 @@ BIG = st.floats(-1e9, 1e9, allow_nan=False)
 ANGLE = st.floats(-90.0, 150.0, allow_nan=False)
 STEP = st.floats(-0.01, 0.01, allow_nan=False)
 METHOD = st.sampled_from(['pid', 'pid_ff', 'pid_af'])
+LAWS = st.sampled_from([AdaptiveGainParams().vector(0.002),
+                        AdaptiveGainParams.paper().vector(0.002)])
 
 
 @SETTINGS
 @given(st.lists(st.tuples(BIG, BIG, BIG), min_size=1, max_size=50))
 def test_adaptive_gain_never_below_kp0(samples):
-    gain = AdaptiveGain(0.08)
+    kp, law = 0.08, AdaptiveGainParams().vector(0.002)
     for theta_d, d1, d2 in samples:
-        kp = gain.update(theta_d, d1, d2)
-        assert np.isfinite(kp) and kp >= 0.08
+        kp = adaptive_gain(kp, 0.08, theta_d, d1, d2, law)
+        assert math.isfinite(kp) and kp >= 0.08
+
+
+@SETTINGS
+@given(LAWS, st.floats(0.08, 1.0), st.lists(st.tuples(BIG, BIG, BIG), min_size=1, max_size=20))
+def test_compiled_adaptive_gain_equals_python_bit_for_bit(law, kp, samples):
+    py_kp = kp
+    for theta_d, d1, d2 in samples:
+        kp = adaptive_gain(kp, 0.08, theta_d, d1, d2, law)
+        py_kp = adaptive_gain.py_func(py_kp, 0.08, theta_d, d1, d2, law)
+        assert kp.hex() == py_kp.hex()
 
 
 @SETTINGS

@@ -7,13 +7,17 @@ with two oracles: the exact frequency response of the backward-Euler filter (eve
 delay of backward Euler bounds the error near w*dt/2 = 0.3 % at 2 s period, so d1 within 1 % of
 A w and d2 within 1.5 % of A w^2).
 """
+# The filter maths runs `pseudo_diff` step by step (`run`); stamps, faults and batches run the
+# compensator, which owns those rules now.  The old `valid=` mask is gone: its test rejects the
+# element with a NaN measured angle instead.
 import math
 
 import numpy as np
 import pytest
 from numpy.testing import assert_allclose
 
-from dualpam_control.core.pseudo_diff import PseudoDifferentiator
+from dualpam_control.core.compensator import Compensator, CompensatorConfig
+from dualpam_control.core.pseudo_diff import pseudo_diff
 
 TAU = 0.02
 DT = 0.002
@@ -32,9 +36,21 @@ STAMPS = {'even': even_stamps, 'jittered': jittered_stamps}
 
 
 def run(t, x, tau=TAU):
-    pd = PseudoDifferentiator(tau)
-    out = np.array([pd.update(ti, xi) for ti, xi in zip(t, x)], dtype=float)
-    return out[:, 0], out[:, 1]
+    """d1, d2 of x at advancing stamps t: the first sample only stores (d1 = d2 = 0), then one
+    `pseudo_diff` step per interval."""
+    assert np.all(np.diff(t) > 0)
+    d1, d2 = np.zeros(len(t)), np.zeros(len(t))
+    for k in range(1, len(t)):
+        d1[k], d2[k] = pseudo_diff(tau, t[k] - t[k - 1], x[k] - x[k - 1], d1[k - 1], d2[k - 1])
+    return d1, d2
+
+
+def compensator(shape=()):
+    return Compensator(CompensatorConfig(pseudo_diff_tau_s=TAU), sample_period_s=DT, shape=shape)
+
+
+def diffs(step):
+    return float(step.d1_deg_per_s), float(step.d2_deg_per_s2)
 
 
 @pytest.mark.parametrize('stamps', STAMPS)
@@ -98,10 +114,25 @@ def test_documented_lag_of_the_2s_reference():
     assert math.degrees(math.atan(w * TAU)) == pytest.approx(3.6, abs=0.05)
 
 
+@pytest.mark.parametrize('args', [(0.02, 0.002, 0.04, 3.0, -150.0), (0.0, 0.003, 1.0, 0.0, 0.0),
+                                  (0.02, 0.0013, -7.5, 1.0e3, 2.0e5),
+                                  (0.5, 1.0e-6, 1.0e-9, -2.5, 7.0)])
+def test_compiled_equals_python_bit_for_bit(args):
+    assert pseudo_diff(*args) == pseudo_diff.py_func(*args)
+
+
+def test_compensator_differentiates_like_the_steps():
+    t = jittered_stamps(0.5)
+    x = 20.0 * np.sin(np.pi * t)
+    comp = compensator()
+    got = np.array([diffs(comp.update(tk, xk, xk)) for tk, xk in zip(t, x)])
+    assert np.array_equal(got, np.column_stack(run(t, x)))
+
+
 def test_first_sample_outputs_zero_without_fault():
-    pd = PseudoDifferentiator()
-    assert pd.update(5.0, 12.0) == (0.0, 0.0)
-    assert not pd.fault
+    step = compensator().update(5.0, 12.0, 12.0)
+    assert diffs(step) == (0.0, 0.0)
+    assert not step.fault
 
 
 BAD_STAMPS = {'repeated': lambda last: last, 'out of order': lambda last: last - 0.5,
@@ -110,48 +141,54 @@ BAD_STAMPS = {'repeated': lambda last: last, 'out of order': lambda last: last -
 
 @pytest.mark.parametrize('bad', BAD_STAMPS)
 def test_bad_stamps_hold_outputs_and_never_give_nan(bad):
-    pd = PseudoDifferentiator()
+    comp = compensator()
     t = even_stamps(1.0) + 0.002
     for ti in t:
-        pd.update(ti, 4.0 * ti)
-    held = (float(pd.d1), float(pd.d2))
-    d1, d2 = pd.update(BAD_STAMPS[bad](t[-1]), 123.0)
-    assert pd.fault
-    assert (float(d1), float(d2)) == held
+        step = comp.update(ti, 4.0 * ti, 4.0 * ti)
+    held = diffs(step)
+    step = comp.update(BAD_STAMPS[bad](t[-1]), 123.0, 123.0)
+    assert step.fault
+    assert diffs(step) == held
     # The next good sample differentiates over the whole gap from the last valid one.
-    d1, d2 = pd.update(t[-1] + 0.004, 4.0 * (t[-1] + 0.004))
-    assert not pd.fault
+    step = comp.update(t[-1] + 0.004, 4.0 * (t[-1] + 0.004), 4.0 * (t[-1] + 0.004))
+    d1, d2 = diffs(step)
+    assert not step.fault
     assert np.isfinite(d1) and np.isfinite(d2)
     assert d1 == pytest.approx(4.0, rel=1e-9)
 
 
-def test_nan_sample_holds():
-    pd = PseudoDifferentiator()
-    pd.update(0.0, 0.0)
-    pd.update(0.002, 0.02)
-    held = (float(pd.d1), float(pd.d2))
-    assert tuple(map(float, pd.update(0.004, math.nan))) == held
-    assert pd.fault
+@pytest.mark.parametrize('nan_in', ['theta_d', 'theta'])
+def test_nan_sample_holds(nan_in):
+    comp = compensator()
+    comp.update(0.0, 0.0, 0.0)
+    held = diffs(comp.update(0.002, 0.02, 0.02))
+    sample = {'theta_d': 0.04, 'theta': 0.04, nan_in: math.nan}
+    step = comp.update(0.004, sample['theta_d'], sample['theta'])
+    assert diffs(step) == held
+    assert step.fault
 
 
 def test_batch_with_per_element_stamps():
-    pd = PseudoDifferentiator(shape=(3,))
-    pd.update(0.0, np.zeros(3))
-    d1, _ = pd.update(np.array([0.002, 0.0, 0.004]), np.array([0.02, 5.0, 0.02]))
-    assert pd.fault.tolist() == [False, True, False]
-    assert_allclose(d1, [0.02 / (TAU + 0.002), 0.0, 0.02 / (TAU + 0.004)])
+    comp = compensator(shape=(3,))
+    comp.update(0.0, np.zeros(3), np.zeros(3))
+    x = np.array([0.02, 5.0, 0.02])
+    step = comp.update(np.array([0.002, 0.0, 0.004]), x, x)
+    assert step.fault.tolist() == [False, True, False]
+    assert_allclose(step.d1_deg_per_s, [0.02 / (TAU + 0.002), 0.0, 0.02 / (TAU + 0.004)])
     # a common scalar stamp again afterwards
-    d1, _ = pd.update(0.006, np.array([0.06, 0.06, 0.06]))
-    assert not pd.fault.any()
-    assert d1[1] == pytest.approx(0.06 / (TAU + 0.006))  # element 1: over the whole 6 ms gap
+    step = comp.update(0.006, np.full(3, 0.06), np.full(3, 0.06))
+    assert not step.fault.any()
+    # element 1: over the whole 6 ms gap
+    assert step.d1_deg_per_s[1] == pytest.approx(0.06 / (TAU + 0.006))
 
 
-def test_valid_mask_rejects_elements():
-    pd = PseudoDifferentiator(shape=(2,))
-    pd.update(0.0, np.zeros(2))
-    pd.update(0.002, np.ones(2), valid=np.array([True, False]))
-    assert pd.fault.tolist() == [False, True]
-    assert pd.d1[1] == 0.0
+def test_nan_element_is_rejected_alone():
+    comp = compensator(shape=(2,))
+    comp.update(0.0, np.zeros(2), np.zeros(2))
+    step = comp.update(0.002, np.ones(2), np.array([1.0, np.nan]))
+    assert step.fault.tolist() == [False, True]
+    assert step.d1_deg_per_s[1] == 0.0
+    assert step.d1_deg_per_s[0] == pytest.approx(1.0 / (TAU + 0.002))
 
 
 def test_tau_zero_is_backward_difference_and_negative_tau_refused():
@@ -159,5 +196,5 @@ def test_tau_zero_is_backward_difference_and_negative_tau_refused():
     d1, d2 = run(t, np.array([0.0, 1.0, 4.0]), tau=0.0)
     assert_allclose(d1, [0.0, 500.0, 1000.0])
     assert_allclose(d2, [0.0, 250000.0, 500.0 / 0.003])
-    with pytest.raises(ValueError, match=r'tau_s \[s\]'):
-        PseudoDifferentiator(-0.01)
+    with pytest.raises(ValueError, match=r'pseudo_diff_tau_s \[s\]'):
+        CompensatorConfig(pseudo_diff_tau_s=-0.01)

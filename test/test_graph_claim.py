@@ -70,8 +70,8 @@ def test_a_running_driver_is_found_by_discovery_and_refuses_the_claim(claims, co
                                                r'\(its driver /arm3/daq_driver(, graph_id '
                                                + driver.graph.id + r')?\)'):
             graph_claim.claim('/arm3', wait_s=3.0)
-        assert list(claims.iterdir())                 # its file, not held: claimable again
-        graph_claim.claim('/arm3', wait_s=0.0).release()
+        assert list(claims.iterdir())                 # its file is left, not held
     finally:
         driver.close()
         destroy_nodes([driver])
+    graph_claim.claim('/arm3', wait_s=0.0).release()  # the graph gone: claimable again

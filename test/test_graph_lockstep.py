@@ -114,12 +114,10 @@ class FaultyPlant(Plant):
         self.k = 0
         return super().reset(seed)
 
-    def step(self, ao_volts):
-        ai = super().step(ao_volts)
+    def step_one(self, ao_a, ao_b):             # the plant node's path
+        ai = super().step_one(ao_a, ao_b)
         self.k += 1
-        if self.k in self.BAD:
-            ai = np.array([self.BAD[self.k]])
-        return ai
+        return list(self.BAD.get(self.k, ai))
 
 
 def test_nan_and_out_of_range_samples_never_reach_a_valve_command():

@@ -324,14 +324,14 @@ def test_the_wall_clock_limit_stops_the_graph_after_the_driver_vented(probe, tmp
 #: path) raises once the file argv[1] exists.
 FAILING_SIM = '''
 import os, sys
-from dualpam_sim.physics.plant_single import SinglePlant
+from dualpam_sim.physics.plant import Plant
 from dualpam_sim.tools import cli
-step = SinglePlant.step_volts
+step = Plant.step_one
 def failing_step(self, ao_a, ao_b):
     if os.path.exists(sys.argv[1]):
         raise RuntimeError('injected plant fault')
     return step(self, ao_a, ao_b)
-SinglePlant.step_volts = failing_step
+Plant.step_one = failing_step
 sys.exit(cli.main(['sim', '--single-process']))
 '''
 

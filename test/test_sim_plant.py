@@ -1,6 +1,6 @@
 """The simulated plant as a whole: rest state, seeding, stability, mass balance, statics."""
 import math
-from dataclasses import replace
+from dataclasses import fields, replace
 
 import numpy as np
 import pytest
@@ -8,8 +8,9 @@ from numpy.testing import assert_allclose
 
 from dualpam_drivers.daq import analog_scaling as sc
 from dualpam_sim.physics import chamber, line, mckibben, mechanics
+from dualpam_sim.physics import plant as plant_module
 from dualpam_sim.physics.params import PlantParams
-from dualpam_sim.physics.plant import Plant, step, vented_state
+from dualpam_sim.physics.plant import Plant, plant_constants, plant_step, state_of, vented_rows
 
 P = PlantParams()
 STEPS_PER_S = int(round(1 / P.sample_period_s))
@@ -167,8 +168,10 @@ def test_mass_balance_closed_chamber_and_thermal_equilibrium():
     s = plant.state
     assert s.mass_kg[0, 0] == pytest.approx(m_charged, rel=1e-12)
     eps = params.lever_arm_m * s.theta_rad[0] / params.muscle_length_m
-    volume = line.dead_volume_m3(params) + mckibben.volume_m3(np.array([eps, -eps]), params)
-    m_from_p = chamber.mass_at_rest(s.p_pa[0], volume, params)
+    mc = mckibben.muscle_constants(params)
+    rt = params.gas_constant_j_per_kg_k * params.temperature_k
+    volume = [line.dead_volume_m3(params) + mckibben.volume_m3(e, mc) for e in (eps, -eps)]
+    m_from_p = [chamber.mass_at_rest(p, v, rt) for p, v in zip(s.p_pa[0], volume)]
     assert_allclose(m_from_p, s.mass_kg[0], rtol=2e-3)
 
 
@@ -177,25 +180,37 @@ def test_static_angle_matches_force_balance_without_friction():
     plant = Plant(params)
     hold(plant, [10.0, 0.0], 5.0)                     # the lightly damped mode has settled
     p_gauge = plant.state.p_pa[0, 0] - params.p_atm_pa
+    mc = mckibben.muscle_constants(params)
     lo, hi = 0.0, 2.0                                 # bisection on r F(p, r th / L) = k th
     for _ in range(60):
         mid = 0.5 * (lo + hi)
         eps = params.lever_arm_m * mid / params.muscle_length_m
-        torque = (params.lever_arm_m * mckibben.force_n(p_gauge, eps, params)
+        torque = (params.lever_arm_m * mckibben.force_n(p_gauge, eps, mc)
                   - params.plate_stiffness_nm_per_rad * plant.state.stiffness_scale[0] * mid)
         lo, hi = (mid, hi) if torque > 0 else (lo, mid)
     assert plant.state.angle_deg[0] == pytest.approx(math.degrees(lo), abs=0.05)
 
 
-def test_pure_step_matches_class_and_leaves_input_state_alone():
-    rng = np.random.default_rng(3)
-    state = vented_state(P, 2, rng)
-    before = state.p_pa.copy()
-    noise = np.zeros((2, 3))
-    new, ai = step(state, np.array([[9.0, 1.0], [1.0, 9.0]]), P, noise)
-    assert np.array_equal(state.p_pa, before)
-    assert new.p_pa[0, 0] > before[0, 0] and new.p_pa[1, 1] > before[1, 1]
-    assert ai.shape == (2, 3)
+def test_compiled_step_on_rows_matches_the_class():
+    """`plant_step` on `vented_rows` drawn from the Plant's seed is the Plant's trajectory: the
+    true state does not depend on the noise (only the angle reading does)."""
+    rows = vented_rows(P, 2, np.random.default_rng(3))
+    plant = Plant(P, n=2, seed=3)
+    k, ao, ai = plant_constants(P), np.array([[9.0, 1.0], [1.0, 9.0]]), np.empty(3)
+    for _ in range(10):
+        plant.step(ao)
+        for row, (a, b) in zip(rows, ao):
+            plant_step(row, k, a, b, np.zeros(3), ai)
+    mine, theirs = state_of(rows, P), plant.state
+    for field in fields(mine):
+        if field.name != 'angle_reading_deg':
+            assert np.array_equal(getattr(mine, field.name), getattr(theirs, field.name))
+    assert mine.p_pa[0, 0] > P.p_atm_pa + 1e3 and mine.p_pa[1, 1] > P.p_atm_pa + 1e3
+    assert np.all(np.isfinite(ai)) and np.all(np.abs(ai) <= 10.0)
+    # step_one (the plant node's path) is step with n = 1: the same draws and trajectory.
+    batch, single = Plant(seed=4), Plant(seed=4)
+    for a, b in ao:
+        assert batch.step([a, b])[0].tolist() == single.step_one(a, b)
 
 
 def test_a_command_reaches_the_muscle_after_the_ao_hold_and_the_line():
@@ -216,12 +231,13 @@ def test_vented_plate_rings_at_the_bending_mode():
     """Vented (no pull, no friction): a free vibration at f sqrt(1 - zeta^2), decaying as zeta
     (without the viscoelastic branch, which damps it a little more)."""
     params = replace(P, angle_noise_deg=0.0, creep_stiffness_nm_per_rad=0.0)
-    plant = Plant(params)
-    plant.state = replace(plant.state, theta_rad=np.full(1, np.deg2rad(5.0)))
+    rows, consts, ai = vented_rows(params, 1), plant_constants(params), np.empty(3)
+    row = rows[0]
+    row[plant_module.THETA] = np.deg2rad(5.0)
     angles = []
     for _ in range(1500):
-        plant.step([0.0, 0.0])
-        angles.append(plant.state.angle_deg[0])
+        plant_step(row, consts, 0.0, 0.0, np.zeros(3), ai)
+        angles.append(np.rad2deg(row[plant_module.THETA]))
     a = np.array(angles)
     peaks = [k for k in range(1, a.size - 1) if a[k - 1] < a[k] >= a[k + 1] and a[k] > 0]
     zeta, f = params.bending_damping_ratio, params.bending_mode_hz

@@ -11,23 +11,31 @@ Beyond the paper, `AdaptiveGainParams.bounds` (`dualpam_control.core.gain_bounds
 d1, d2 the law sees against steps, leaks K_P back toward K_P(0) while the reference is quiet
 and caps K_P(k)/K_P(0); `GainBounds.paper()` turns them off and leaves the paper's law exactly.
 
+`adaptive_gain` is the law as the compensator runs it, one sample of one run, compiled
+(`dualpam_drivers.compiled`); change the law here and every node, experiment and fit runs
+the change.
+
 Units: theta_d, Theta deg; d1 deg/s; d2 deg/s^2; M1, M2 kPa/(deg*s), b deg/s, c deg/s^2, so
 dK_P is kPa/deg per sample.  The law accumulates once per sample: its effect scales with the
 sample rate (500 Hz in the paper and by default).  Side B uses the same law and parameters; its
 sign is applied by the outer loop.
 """
-import math
 from dataclasses import dataclass, field
 from typing import Self
 
 import numpy as np
-from numpy.typing import ArrayLike
 
 from dualpam_control.core.checks import check_number
-from dualpam_control.core.gain_bounds import GainBounds
-from dualpam_drivers import rig
+from dualpam_control.core.gain_bounds import GainBounds, leak_and_ceiling, step_guard
+from dualpam_drivers.compiled import compiled
 
-__all__ = ['AdaptiveGain', 'AdaptiveGainParams', 'gain_increment']
+__all__ = ['AdaptiveGainParams', 'LAW_SIZE', 'adaptive_gain', 'gain_increment']
+
+# Where `AdaptiveGainParams.vector` puts each number.
+M1, B1, C1, M2, B2, C2, THETA_RANGE, MU = range(8)
+PAPER_EXACT, GUARD_D1, GUARD_D2, LEAK_D1, LEAK_D2, LEAK_FACTOR, KP_MAX_RATIO = range(8, 15)
+#: Length of `AdaptiveGainParams.vector`.
+LAW_SIZE = 15
 
 
 @dataclass(frozen=True)
@@ -67,126 +75,43 @@ class AdaptiveGainParams:
         """The paper's law: its values (paper Tables I-II, the defaults) without bounds."""
         return cls(bounds=GainBounds.paper())
 
-
-def gain_increment(theta_d_deg: float | np.ndarray, d1: float | np.ndarray,
-                   d2: float | np.ndarray, params: AdaptiveGainParams) -> np.ndarray:
-    """dK_P(k) in kPa/deg for reference angle `theta_d_deg`, d1 [deg/s], d2 [deg/s^2].
-
-    Parameters
-    ----------
-    theta_d_deg : float or numpy.ndarray
-        Reference angle theta_d(k), deg.
-    d1, d2 : float or numpy.ndarray
-        Pseudo-differentials of theta_d, deg/s and deg/s^2 (broadcast with `theta_d_deg`).
-    params : AdaptiveGainParams
-        The law's parameters.
-
-    Returns
-    -------
-    numpy.ndarray
-        dK_P(k), kPa/deg (one sample's increment).
-    """
-    p = params
-    h = np.sign(d1 * d2)
-    big_d = (-1.0 - 0.5 * p.mu * (1.0 + h)) * h  # = -(1 + mu (1 + h) / 2) h
-    abs_d1, abs_d2 = np.abs(d1), np.abs(d2)
-    d2_d = abs_d2 * big_d  # |d2| * D(k), common to both branches
-    if_d2_negative = p.m1_kpa_per_deg_s * theta_d_deg / (
-        (p.b1_deg_per_s + abs_d1) * (p.c1_deg_per_s2 + abs_d2)) * d2_d
-    if_d2_positive = p.m2_kpa_per_deg_s * (p.theta_range_deg - theta_d_deg) / (
-        (p.b2_deg_per_s + abs_d1) * (p.c2_deg_per_s2 + abs_d2)) * d2_d
-    # d2 = 0 takes the second branch, which is then exactly 0 (|d2| = 0 and h = D = 0).
-    return np.where(d2 < 0, if_d2_negative, if_d2_positive)
+    def vector(self, sample_period_s: float) -> np.ndarray:
+        """The law's numbers as `adaptive_gain` reads them (index constants of this module),
+        for the nominal sample period `sample_period_s` [s] (the leak's)."""
+        b = self.bounds
+        return np.array([self.m1_kpa_per_deg_s, self.b1_deg_per_s, self.c1_deg_per_s2,
+                         self.m2_kpa_per_deg_s, self.b2_deg_per_s, self.c2_deg_per_s2,
+                         self.theta_range_deg, self.mu, float(b.paper_exact),
+                         b.guard_d1_deg_per_s, b.guard_d2_deg_per_s2, b.leak_d1_deg_per_s,
+                         b.leak_d2_deg_per_s2, b.leak_factor(sample_period_s), b.kp_max_ratio])
 
 
-class AdaptiveGain:
-    """K_P(k) over a batch of shape `shape`, starting at (and never below) `kp0_kpa_per_deg`.
+@compiled
+def gain_increment(theta_d: float, d1: float, d2: float, p: np.ndarray) -> float:
+    """dK_P(k), kPa/deg: the module docstring's law for reference angle `theta_d` [deg],
+    d1 [deg/s] and d2 [deg/s^2], with the law's numbers `p` (`AdaptiveGainParams.vector`)."""
+    x = d1 * d2
+    h = 1.0 if x > 0.0 else (-1.0 if x < 0.0 else 0.0)       # sgn(d1 d2)
+    big_d = (-1.0 - 0.5 * p[MU] * (1.0 + h)) * h             # = -(1 + mu (1 + h) / 2) h
+    abs_d1, abs_d2 = abs(d1), abs(d2)
+    if d2 < 0.0:
+        return p[M1] * theta_d / ((p[B1] + abs_d1) * (p[C1] + abs_d2)) * (abs_d2 * big_d)
+    # d2 = 0 gives exactly 0 here (|d2| = 0 and h = D = 0)
+    return (p[M2] * (p[THETA_RANGE] - theta_d) / ((p[B2] + abs_d1) * (p[C2] + abs_d2))
+            * (abs_d2 * big_d))
 
-    Parameters
-    ----------
-    kp0_kpa_per_deg : float
-        K_P(0), kPa/deg (> 0).
-    params : AdaptiveGainParams, optional
-        The law's parameters (default: the paper's values, with the default bounds).
-    shape : tuple of int
-        Batch shape.
-    sample_period_s : float
-        Nominal sample period T, s (only the leak of `GainBounds` uses it).
 
-    Attributes
-    ----------
-    kp : numpy.ndarray
-        K_P(k), kPa/deg, shape `shape`.
-    fault : numpy.ndarray of bool
-        True where the last update had a non-finite input (K_P held).
-    any_fault : bool
-        ``fault.any()`` as a Python bool.
-    """
-
-    def __init__(self, kp0_kpa_per_deg: float, params: AdaptiveGainParams | None = None,
-                 shape: tuple[int, ...] = (),
-                 sample_period_s: float = rig.SAMPLE_PERIOD_S) -> None:
-        self.shape = tuple(shape)
-        self.sample_period_s = check_number('AdaptiveGain', 'sample_period_s', sample_period_s,
-                                            's', above=0.0)
-        self.params = AdaptiveGainParams() if params is None else params
-        self.kp0 = check_number('AdaptiveGain', 'kp0_kpa_per_deg', kp0_kpa_per_deg, 'kPa/deg',
-                                above=0.0)
-        self.kp = np.full(self.shape, self.kp0)
-        self.fault = np.zeros(self.shape, dtype=bool)
-        self.any_fault = False
-
-    @property
-    def params(self) -> AdaptiveGainParams:
-        """The law's `AdaptiveGainParams` (with its bounds); assign a new object to swap them."""
-        return self._params
-
-    @params.setter
-    def params(self, value: AdaptiveGainParams) -> None:
-        if not isinstance(value, AdaptiveGainParams):
-            raise TypeError(f'params must be an AdaptiveGainParams, got {type(value).__name__}')
-        self._params = value
-        self._leak = value.bounds.leak_factor(self.sample_period_s)
-
-    def reset(self, kp0_kpa_per_deg: float | None = None) -> None:
-        """Set K_P back to K_P(0) (optionally a new K_P(0), kPa/deg)."""
-        if kp0_kpa_per_deg is not None:
-            self.kp0 = check_number('AdaptiveGain', 'kp0_kpa_per_deg', kp0_kpa_per_deg,
-                                    'kPa/deg', above=0.0)
-        self.kp.fill(self.kp0)
-        self.fault.fill(False)
-        self.any_fault = False
-
-    def update(self, theta_d_deg: float | np.ndarray, d1: float | np.ndarray,
-               d2: float | np.ndarray, valid: ArrayLike | None = None) -> np.ndarray:
-        """Apply one sample of the law; returns K_P(k) as a new array (kPa/deg).
-
-        `theta_d_deg` [deg], `d1` [deg/s] and `d2` [deg/s^2] as for `gain_increment`.
-        Elements with a non-finite result, or where `valid` is False, keep K_P and are faulted.
-        The law sees d1, d2 through the step guard and its K_P goes through the leak and the
-        ceiling (`GainBounds`; none of them when paper-exact).
-        """
-        if valid is None:
-            kp = self._law(theta_d_deg, d1, d2)
-        else:
-            with np.errstate(invalid='ignore', over='ignore'):
-                kp = self._law(theta_d_deg, d1, d2)
-        if valid is None and math.isfinite(kp.sum()):
-            np.copyto(self.kp, kp)
-            self.fault.fill(False)
-            self.any_fault = False
-        else:
-            ok = np.isfinite(kp)
-            if valid is not None:
-                ok &= valid
-            np.copyto(self.kp, kp, where=ok)
-            np.copyto(self.fault, ~ok)
-            self.any_fault = bool(self.fault.any())
-        return self.kp.copy()
-
-    def _law(self, theta_d_deg, d1, d2):
-        """K_P(k) from this sample: the module docstring's law between the bounds."""
-        bounds = self._params.bounds
-        d1, d2 = bounds.seen(d1, d2)                                    # step guard
-        kp = np.maximum(self.kp + gain_increment(theta_d_deg, d1, d2, self._params), self.kp0)
-        return bounds.limit(kp, self.kp0, d1, d2, self._leak)          # leak, ceiling
+@compiled
+def adaptive_gain(kp_prev: float, kp0: float, theta_d: float, d1: float, d2: float,
+                  p: np.ndarray) -> float:
+    """K_P(k), kPa/deg, from K_P(k-1) `kp_prev` and K_P(0) `kp0` [kPa/deg]: the law between
+    the bounds of `dualpam_control.core.gain_bounds` (step guard, leak, ceiling; none of them
+    when paper-exact).  `theta_d` deg, `d1` deg/s, `d2` deg/s^2, `p` the law's numbers."""
+    exact = p[PAPER_EXACT] != 0.0
+    if not exact:
+        d1, d2 = step_guard(d1, d2, p[GUARD_D1], p[GUARD_D2])
+    kp = max(kp_prev + gain_increment(theta_d, d1, d2, p), kp0)
+    if exact:
+        return kp
+    return leak_and_ceiling(kp, kp0, d1, d2, p[LEAK_D1], p[LEAK_D2], p[LEAK_FACTOR],
+                            p[KP_MAX_RATIO])

@@ -19,11 +19,10 @@ import math
 from dataclasses import dataclass
 from typing import Self
 
-import numpy as np
-
 from dualpam_control.core.checks import check_number
+from dualpam_drivers.compiled import compiled
 
-__all__ = ['GainBounds']
+__all__ = ['GainBounds', 'leak_and_ceiling', 'step_guard']
 
 
 @dataclass(frozen=True)
@@ -76,38 +75,21 @@ class GainBounds:
         """exp(-T / tau_leak) for the nominal sample period T [s]: one quiet sample's decay."""
         return math.exp(-sample_period_s / self.leak_tau_s)
 
-    def seen(self, d1: float | np.ndarray,
-             d2: float | np.ndarray) -> tuple[float | np.ndarray, float | np.ndarray]:
-        """The step guard: (d1, d2) as the law sees them, deg/s and deg/s^2 (unchanged if
-        `paper_exact`)."""
-        if self.paper_exact:
-            return d1, d2
-        return (np.clip(d1, -self.guard_d1_deg_per_s, self.guard_d1_deg_per_s),
-                np.clip(d2, -self.guard_d2_deg_per_s2, self.guard_d2_deg_per_s2))
 
-    def limit(self, kp: np.ndarray, kp0: float, d1: float | np.ndarray,
-              d2: float | np.ndarray, leak_factor: float) -> np.ndarray:
-        """The leak and the ceiling applied to the law's K_P, kPa/deg (unchanged if
-        `paper_exact`).
+@compiled
+def step_guard(d1: float, d2: float, g1: float, g2: float) -> tuple[float, float]:
+    """The guard: (d1', d2') = (clip(d1, -G1, G1), clip(d2, -G2, G2)), deg/s and deg/s^2."""
+    return min(max(d1, -g1), g1), min(max(d2, -g2), g2)
 
-        Parameters
-        ----------
-        kp : numpy.ndarray
-            K_P after this sample's increment, kPa/deg (>= `kp0`).
-        kp0 : float
-            K_P(0), kPa/deg.
-        d1, d2 : float or numpy.ndarray
-            The d1 [deg/s] and d2 [deg/s^2] the law saw (after `seen`).
-        leak_factor : float
-            `leak_factor` of the sample period.
 
-        Returns
-        -------
-        numpy.ndarray
-            K_P(k), kPa/deg.
-        """
-        if self.paper_exact:
-            return kp
-        quiet = (np.abs(d1) < self.leak_d1_deg_per_s) & (np.abs(d2) < self.leak_d2_deg_per_s2)
-        leaked = np.where(quiet, kp0 + (kp - kp0) * leak_factor, kp)
-        return np.minimum(leaked, self.kp_max_ratio * kp0)
+@compiled
+def leak_and_ceiling(kp: float, kp0: float, d1: float, d2: float, l1: float, l2: float,
+                     leak_factor: float, r_max: float) -> float:
+    """The leak and the ceiling on the law's K [kPa/deg] (>= K_P(0) `kp0`): K_P(k), kPa/deg.
+
+    `d1` [deg/s], `d2` [deg/s^2] are what the law saw (after `step_guard`), `l1`, `l2` the
+    quiet thresholds, `leak_factor` is `GainBounds.leak_factor` and `r_max` the ceiling ratio.
+    """
+    if abs(d1) < l1 and abs(d2) < l2:
+        kp = kp0 + (kp - kp0) * leak_factor
+    return min(kp, r_max * kp0)

@@ -2,8 +2,8 @@
 
 Pairs the reference (``/reference``) and the measured angle (``/joint_states``) of the same
 sample by stamp (`StampPair`), runs the core's compensator for its side (pseudo-differentiator,
-adaptive law, accumulating outer loop, paper Sec. III; `SingleCompensator`, the scalar path of
-`Compensator`) and publishes its side's pressure
+adaptive law, accumulating outer loop, paper Sec. III; the core's `Compensator`) and
+publishes its side's pressure
 reference P_d on ``pressure_reference`` (`sensor_msgs/FluidPressure`, Pa absolute) and K_P(k)
 on ``kp`` (`sensor_msgs/JointState`: ``kp_pa_per_rad``, ``kp_amplification`` =
 K_P(k)/K_P(0)), both stamped with the sample they answer.  Side B's gains are A's mirrored
@@ -27,7 +27,7 @@ the namespace above the loop's (``/pam_a`` -> ``/``, ``/arm1/pam_a`` -> ``/arm1`
 from rclpy.node import Node
 from sensor_msgs.msg import FluidPressure, JointState
 
-from dualpam_control.core.compensator_single import SingleCompensator
+from dualpam_control.core.compensator import FAULT, OUT_KP, OUT_P_A, Compensator
 from dualpam_control.core.position_loop_config import SPECS, PositionLoopConfig
 from dualpam_drivers import units
 from dualpam_drivers.ros import wire
@@ -47,7 +47,7 @@ _REFERENCE, _ANGLE = 0, 1
 
 
 class PositionLoopNode(Node):
-    """One PAM's outer loop over the core's `SingleCompensator`."""
+    """One PAM's outer loop over the core's `Compensator`."""
 
     def __init__(self, **kwargs) -> None:
         super().__init__('position_loop', **kwargs)
@@ -58,7 +58,7 @@ class PositionLoopNode(Node):
         graph_ns = graph_namespace(self.get_namespace(), per_pam=True)
         self.monitor = CycleMonitor(self, graph_ns, extra=lambda: {
             'method': self._comp.config.method.value,
-            'kp_kpa_per_deg': self._comp.kp_kpa_per_deg,
+            'kp_kpa_per_deg': float(self._comp.kp_kpa_per_deg),
             'holding_disarmed': self._arming.holding})
         # preallocated answers, refilled in turn: 3 so the gate's two stay unchanged
         self._pd_ring = wire.FluidPressureRing(count=3)
@@ -83,14 +83,15 @@ class PositionLoopNode(Node):
     def _apply(self, cfg: PositionLoopConfig):
         if self._comp is None:
             p0 = cfg.p_start_kpa
-            self._comp = SingleCompensator(cfg.compensator, cfg.limits, (p0, p0),
-                                           cfg.sample_period_s, wire.SIDES.index(cfg.side))
+            self._side = wire.SIDES.index(cfg.side)
+            self._comp = Compensator(cfg.compensator, cfg.limits, (p0, p0), cfg.sample_period_s)
+            Compensator.compile_now()
         else:
             self._comp.set_config(cfg.compensator)
 
     @property
-    def compensator(self) -> SingleCompensator:
-        """The core `SingleCompensator` (read access for tests and diagnostics)."""
+    def compensator(self) -> Compensator:
+        """The core `Compensator` (read access for tests and diagnostics)."""
         return self._comp
 
     @property
@@ -117,13 +118,14 @@ class PositionLoopNode(Node):
         cfg = self.params.config
         if self._arming.holding:         # the rig is vented: hold at the start, bumpless arming
             self._comp.reset()
-            p_kpa, kp = self._comp.p_ref_kpa, self._comp.kp_kpa_per_deg
+            p_kpa, kp = self._comp.p_ref_kpa[self._side], self._comp.kp_kpa_per_deg
         else:
             theta_d, theta = self._pair.values
-            out = self._comp.update(units.ns_to_s(stamp), theta_d, theta)
-            if out.fault:
+            out = self._comp.update_one(units.ns_to_s(stamp), theta_d, theta)
+            if out[FAULT]:
                 self.monitor.fault('rejected_sample')
-            p_kpa, kp = out.p_ref_kpa, out.kp_kpa_per_deg
+            p_kpa, kp = out[OUT_P_A + self._side], out[OUT_KP]
+        p_kpa, kp = float(p_kpa), float(kp)
         pd = self._pd_ring.fill(stamp, units.kpa_gauge_to_pa_abs(p_kpa, cfg.p_atm_pa))
         gain = None                      # telemetry: built only when someone listens
         if self._pub_kp.get_subscription_count():

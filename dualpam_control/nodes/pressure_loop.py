@@ -1,7 +1,7 @@
 """`pressure_loop` node, one per PAM: pressure and pressure reference -> valve command.
 
 The inner loop of the core (`PressureLoop`: PID around the valve centre, clamped to the valve
-range; its scalar twin `SinglePressureLoop`, the same volts without numpy) runs once per
+range; one compiled step per sample, `PressureLoop.update_one`) runs once per
 pressure sample (``pressure``, `sensor_msgs/FluidPressure`, Pa absolute)
 and publishes ``valve_command`` (`sensor_msgs/JointState`, ``valve_<side>``, V) stamped with
 the sample it answers.  This is the graph's critical path: sample -> driver -> here -> driver.
@@ -28,8 +28,8 @@ import math
 from rclpy.node import Node
 from sensor_msgs.msg import FluidPressure, JointState
 
+from dualpam_control.core.pressure_loop import PressureLoop
 from dualpam_control.core.pressure_loop_config import SPECS, PressureLoopConfig
-from dualpam_control.core.pressure_loop_single import SinglePressureLoop
 from dualpam_control.core.reference_delay import ReferenceDelay
 from dualpam_drivers import units
 from dualpam_drivers.ros import wire
@@ -45,7 +45,7 @@ __all__ = ['PressureLoopNode', 'main']
 
 
 class PressureLoopNode(Node):
-    """One PAM's inner loop over the core `SinglePressureLoop`."""
+    """One PAM's inner loop over the core `PressureLoop`."""
 
     def __init__(self, **kwargs) -> None:
         super().__init__('pressure_loop', **kwargs)
@@ -73,7 +73,8 @@ class PressureLoopNode(Node):
 
     def _apply(self, cfg: PressureLoopConfig):
         if self._loop is None:
-            self._loop = SinglePressureLoop(cfg.gains, cfg.centre_v, cfg.v_min, cfg.v_max)
+            self._loop = PressureLoop(cfg.gains, cfg.centre_v, cfg.v_min, cfg.v_max)
+            PressureLoop.compile_now()
         else:
             self._loop.gains = cfg.gains
         # read per sample: kept as plain attributes (a parameter change comes through here)
@@ -107,9 +108,9 @@ class PressureLoopNode(Node):
     def _answer(self, stamp, p_kpa, t0, p_ref_kpa):
         if self._arming.holding:         # the rig is vented: hold at the centre, cleared
             self._loop.reset()
-            volts = self._loop.volts
+            volts = float(self._loop.volts)
         else:
-            volts = self._loop.update(p_ref_kpa, p_kpa, self._dt_s)
+            volts = self._loop.update_one(p_ref_kpa, p_kpa, self._dt_s)
         msg = self._answers.fill(stamp, (volts,))
         if not self._delay.hold((msg, stamp, t0)):
             self._send(msg, stamp, t0)

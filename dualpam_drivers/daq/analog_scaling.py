@@ -2,8 +2,10 @@
 
 The simulated plant uses these functions to make the volts a DAQ board would read, and the DAQ
 driver uses them to turn volts back into angle and pressure, so both agree by construction
-(doc/architecture.md, "Analog channels"). Every function accepts scalars or arrays and
-returns a numpy array of the same shape (a numpy scalar for a scalar).
+(doc/architecture.md, "Analog channels"). Every function is a numpy ufunc compiled from one
+scalar function (`dualpam_drivers.compiled.ufunc`): it accepts scalars or arrays and returns
+a numpy array of the same shape (a numpy scalar for a scalar), and compiled code (the plant
+step, the closed loop) calls the very same function on floats.  NaN gives NaN.
 
 Channels
 --------
@@ -16,8 +18,11 @@ Channels
 - Pressure sensors, SMC PSE540A-R06: ``V = 1 V + 4 V * P_gauge / 1000 kPa`` (1-5 V over
   0-1 MPa gauge).
 """
+import math
+
 import numpy as np
-from numpy.typing import ArrayLike
+
+from dualpam_drivers.compiled import compiled, ufunc
 
 __all__ = ['AI_LSB_V', 'AI_MAX_V', 'AI_MIN_V', 'ANGLE_V_PER_DEG', 'AO_LSB_V', 'AO_MAX_V',
            'AO_MIN_V', 'DAQ_BITS', 'PRESSURE_OFFSET_V', 'PRESSURE_V_PER_KPA', 'ai_code_to_volts',
@@ -47,57 +52,73 @@ PRESSURE_OFFSET_V = 1.0
 PRESSURE_V_PER_KPA = 4.0 / 1000.0
 
 
-def _to_code(volts: ArrayLike, v_min: float, lsb: float) -> np.ndarray:
-    """Nearest code of an ideal 16-bit converter, saturating at both ends."""
-    code = np.floor((np.asarray(volts, dtype=float) - v_min) / lsb + 0.5)
-    return np.clip(code, 0, _CODES - 1)
+_F = ['float64(float64)']
 
 
-def ai_volts_to_code(volts: ArrayLike) -> np.ndarray:
+@compiled
+def _to_code(volts: float, v_min: float, lsb: float) -> float:
+    """Nearest code of an ideal 16-bit converter, saturating at both ends (NaN stays NaN)."""
+    if math.isnan(volts):
+        return volts
+    code = np.floor((volts - v_min) / lsb + 0.5)
+    return min(max(code, 0.0), _CODES - 1.0)
+
+
+@ufunc(_F)
+def ai_volts_to_code(volts: float) -> float:
     """AI volts -> board code 0..65535 (float array of integers), saturating outside +-10 V."""
     return _to_code(volts, AI_MIN_V, AI_LSB_V)
 
 
-def ai_code_to_volts(code: ArrayLike) -> np.ndarray:
+@ufunc(_F)
+def ai_code_to_volts(code: float) -> float:
     """AI board code -> V."""
-    return AI_MIN_V + np.asarray(code, dtype=float) * AI_LSB_V
+    return AI_MIN_V + code * AI_LSB_V
 
 
-def quantize_ai(volts: ArrayLike) -> np.ndarray:
+@ufunc(_F)
+def quantize_ai(volts: float) -> float:
     """What the AI board reports for an input voltage, V (16 bit, clipped to +-10 V)."""
-    return ai_code_to_volts(ai_volts_to_code(volts))
+    return AI_MIN_V + _to_code(volts, AI_MIN_V, AI_LSB_V) * AI_LSB_V
 
 
-def ao_volts_to_code(volts: ArrayLike) -> np.ndarray:
+@ufunc(_F)
+def ao_volts_to_code(volts: float) -> float:
     """AO volts -> board code 0..65535 (float array of integers), saturating outside 0-10 V."""
     return _to_code(volts, AO_MIN_V, AO_LSB_V)
 
 
-def ao_code_to_volts(code: ArrayLike) -> np.ndarray:
+@ufunc(_F)
+def ao_code_to_volts(code: float) -> float:
     """AO board code -> V."""
-    return AO_MIN_V + np.asarray(code, dtype=float) * AO_LSB_V
+    return AO_MIN_V + code * AO_LSB_V
 
 
-def quantize_ao(volts: ArrayLike) -> np.ndarray:
+@ufunc(_F)
+def quantize_ao(volts: float) -> float:
     """What the AO board puts out for a commanded voltage, V (16 bit, clipped to 0-10 V)."""
-    return ao_code_to_volts(ao_volts_to_code(volts))
+    return AO_MIN_V + _to_code(volts, AO_MIN_V, AO_LSB_V) * AO_LSB_V
 
 
-def angle_deg_to_volts(angle_deg: ArrayLike) -> np.ndarray:
+@ufunc(_F)
+def angle_deg_to_volts(angle_deg: float) -> float:
     """Bending angle, deg -> angle-sensor voltage, V."""
-    return ANGLE_V_PER_DEG * np.asarray(angle_deg, dtype=float)
+    return ANGLE_V_PER_DEG * angle_deg
 
 
-def volts_to_angle_deg(volts: ArrayLike) -> np.ndarray:
+@ufunc(_F)
+def volts_to_angle_deg(volts: float) -> float:
     """Angle-sensor voltage, V -> bending angle, deg."""
-    return np.asarray(volts, dtype=float) / ANGLE_V_PER_DEG
+    return volts / ANGLE_V_PER_DEG
 
 
-def pressure_kpa_to_volts(p_gauge_kpa: ArrayLike) -> np.ndarray:
+@ufunc(_F)
+def pressure_kpa_to_volts(p_gauge_kpa: float) -> float:
     """Gauge pressure, kPa -> pressure-sensor voltage, V (no clipping: the sensor is linear)."""
-    return PRESSURE_OFFSET_V + PRESSURE_V_PER_KPA * np.asarray(p_gauge_kpa, dtype=float)
+    return PRESSURE_OFFSET_V + PRESSURE_V_PER_KPA * p_gauge_kpa
 
 
-def volts_to_pressure_kpa(volts: ArrayLike) -> np.ndarray:
+@ufunc(_F)
+def volts_to_pressure_kpa(volts: float) -> float:
     """Pressure-sensor voltage, V -> gauge pressure, kPa."""
-    return (np.asarray(volts, dtype=float) - PRESSURE_OFFSET_V) / PRESSURE_V_PER_KPA
+    return (volts - PRESSURE_OFFSET_V) / PRESSURE_V_PER_KPA

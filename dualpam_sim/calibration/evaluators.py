@@ -23,6 +23,7 @@ import socket
 from concurrent.futures import ProcessPoolExecutor
 from typing import Sequence
 
+import numba
 import numpy as np
 
 from dualpam_drivers.errors import CommandError
@@ -58,9 +59,11 @@ def _evaluate(problem, values):
 
 
 def _worker_init() -> None:
-    """A local worker: SIGINT ignored, SIGTERM when the command dies."""
+    """A local worker: SIGINT ignored, SIGTERM when the command dies, and one thread for the
+    runner's compiled loop (the workers already share the cores out between them)."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     end_with_parent(multiprocessing.parent_process().pid)
+    numba.set_num_threads(1)
 
 
 class LocalEvaluator:

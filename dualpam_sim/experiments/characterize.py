@@ -31,7 +31,7 @@ block ``characterize-table`` of that page.  Each protocol's run is a
 import argparse
 import csv
 import os
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 from typing import Iterable, Mapping, Optional, Sequence
 
 import numpy as np
@@ -121,8 +121,7 @@ def run_protocols(protocol_list: Sequence[Protocol], params: Optional[PlantParam
         p_ref[:, i] = prot.wave.value(t_wave)
     plant = Plant(params, n=n, seed=seed)
     drawn = plant.state
-    plant.state = replace(drawn, stiffness_scale=np.full(n, drawn.stiffness_scale[0]),
-                          friction_scale=np.full(n, drawn.friction_scale[0]))
+    plant.set_variation(drawn.stiffness_scale[0], drawn.friction_scale[0])
     loop = PressureLoop(shape=(n,))
     ao = np.full((n, 2), VENT_V)
     p_meas = np.empty((total, n, 2))

@@ -4,9 +4,9 @@ Per sample k (t_k = k T, T = 2 ms by default), for every run at once:
 
 1. the AI volts of sample k are turned into angle (deg) and pressures (kPa gauge) with
    `dualpam_drivers.daq.analog_scaling`, the conversion the DAQ driver uses;
-2. the `Compensator` (both sides, B mirrored) turns theta_d(t_k) and theta_k into P_d,A and
-   P_d,B; the `PressureLoop` turns P_d - p into valve volts, quantised and clamped to the AO
-   board's 0-10 V by `analog_scaling.quantize_ao`;
+2. the compensator (`compensator_step`: both sides, B mirrored) turns theta_d(t_k) and theta_k
+   into P_d,A and P_d,B; the pressure loops (`pressure_loop_step`) turn P_d - p into valve
+   volts, quantised and clamped to the AO board's 0-10 V by `analog_scaling.quantize_ao`;
 3. the plant integrates one sample period with those volts held (zero-order hold) and returns
    the AI volts of sample k+1.
 
@@ -15,13 +15,13 @@ first measured at sample k+1 -- one sample of delay between measurement and resp
 DAQ loop that reads, computes and writes once per tick (computation time taken as zero).
 
 Runs: a `Job` is (reference, method, repeat), optionally with outer gains of its own (the gain
-sweep). All jobs of a batch step together in arrays of shape (n_runs,); the compensator is one
-instance per (method, outer gains) over a contiguous slice of the batch (jobs are regrouped
-internally). Jobs of different durations run to the
-longest one, each holding its reference's last value after its own end. The batch hands out
-one `dualpam_control.evaluation.run_record.RunRecord` per job, in job order, each trimmed to
-its own samples (views into the batch's arrays, no copies); score them with
-`dualpam_control.evaluation.scoring.score_record`.
+sweep). All jobs of a batch run through the very compiled per-sample laws the nodes run,
+with one settings row per run (`_control`), in one compiled loop over runs and samples on the
+simulated plant (`_run_simulated`, a chunk of samples at a time). Jobs of different
+durations run to the longest one, each holding its reference's last value after its own end.
+The batch hands out one `dualpam_control.evaluation.run_record.RunRecord` per job, in job
+order, each trimmed to its own samples (views into the batch's arrays, no copies); score them
+with `dualpam_control.evaluation.scoring.score_record`.
 
 Seeds: run i's plant (its per-run stiffness and friction factors, then its sensor noise) draws
 from ``numpy.random.default_rng([seed, repeat_i])``, the same stream a
@@ -29,13 +29,16 @@ from ``numpy.random.default_rng([seed, repeat_i])``, the same stream a
 it is in, the same seed gives the same trajectory, and the methods of one repeat meet the very
 same plant and noise (common random numbers: their differences are the methods').
 """
-from dataclasses import dataclass, fields
+from dataclasses import dataclass
 from typing import Optional, Sequence
 
+import numba
 import numpy as np
 
+from dualpam_control.core import compensator as comp_law
+from dualpam_control.core import pressure_loop as inner_law
 from dualpam_control.core.adaptive_gain import AdaptiveGainParams
-from dualpam_control.core.compensator import Compensator, CompensatorConfig, Method
+from dualpam_control.core.compensator import CompensatorConfig, Method
 from dualpam_control.core.outer_loop import OuterGains, PressureLimits
 from dualpam_control.core.pressure_loop import PressureLoop, PressureLoopGains
 from dualpam_control.core.pseudo_diff import DEFAULT_TAU_S
@@ -43,9 +46,9 @@ from dualpam_control.evaluation.metrics import gain_amplification
 from dualpam_control.evaluation.reference_info import describe_reference
 from dualpam_control.evaluation.run_record import RunRecord
 from dualpam_drivers import rig
+from dualpam_drivers.compiled import compiled
 from dualpam_drivers.daq import analog_scaling as scaling
 from dualpam_sim.physics import plant as plant_model
-from dualpam_sim.physics import sensors
 from dualpam_sim.physics.params import PlantParams
 
 __all__ = ['SOURCE', 'Job', 'reference_duration', 'ControllerSettings', 'SimulatedPlant',
@@ -53,8 +56,9 @@ __all__ = ['SOURCE', 'Job', 'reference_duration', 'ControllerSettings', 'Simulat
 
 #: `RunRecord.source` of the runs made here.
 SOURCE = 'closed loop on the core'
-#: Samples of sensor noise drawn per run at a time (bounds the noise buffer's memory).
-_NOISE_CHUNK = 1024
+#: Samples run per compiled call, and of sensor noise drawn per run at a time (bounds the
+#: noise buffer's memory).
+_CHUNK = 1024
 
 
 @dataclass(frozen=True)
@@ -155,46 +159,80 @@ class SimulatedPlant:
     their own in its place: ``sample_period_s``; ``initial_state(rngs)`` (one generator per
     run, drawn from in the order `Plant` draws: the per-run variation first); ``read(state,
     noise)`` -> AI volts (n, 3); ``step(state, ao_volts, noise)`` -> (state, AI volts), with
-    ``noise`` standard normal draws of shape (n, 3).
+    ``noise`` standard normal draws of shape (n, 3).  This one's state is the compiled step's
+    rows (`plant.vented_rows`), and the runner steps it inside its compiled loop
+    (`_run_simulated`, `plant.plant_step` on each row), so it needs no ``step``.
     """
 
     def __init__(self, params: Optional[PlantParams] = None):
         self.params = PlantParams() if params is None else params
         self.sample_period_s = self.params.sample_period_s
+        self.constants = plant_model.plant_constants(self.params)
 
-    def initial_state(self, rngs: Sequence[np.random.Generator]):
-        """Vented state of len(rngs) runs, each run's variation from its own generator."""
-        states = [plant_model.vented_state(self.params, 1, r) for r in rngs]
-        return type(states[0])(**{f.name: np.concatenate([getattr(s, f.name) for s in states])
-                                  for f in fields(states[0])})
+    def initial_state(self, rngs: Sequence[np.random.Generator]) -> np.ndarray:
+        """Vented state rows of len(rngs) runs, each run's variation from its own generator."""
+        return np.concatenate([plant_model.vented_rows(self.params, 1, r) for r in rngs])
 
-    def read(self, state, noise: np.ndarray) -> np.ndarray:
+    def read(self, state: np.ndarray, noise: np.ndarray) -> np.ndarray:
         """AI volts of `state` without advancing, shape (n, 3)."""
-        return sensors.analog_inputs(state.angle_reading_deg,
-                                     state.p_gauge_kpa(self.params.p_atm_pa), noise[:, 1:],
-                                     self.params)
-
-    def step(self, state, ao_volts: np.ndarray, noise: np.ndarray):
-        """One sample with `ao_volts` (n, 2) held; returns (state, AI volts (n, 3))."""
-        return plant_model.step(state, ao_volts, self.params, noise)
+        ai = np.empty((state.shape[0], 3))
+        for i in range(state.shape[0]):
+            plant_model.plant_read(state[i], self.constants, noise[i], ai[i])
+        return ai
 
 
-class _RunNoise:
-    """Per-run standard-normal sensor noise, drawn in chunks from each run's own generator."""
+def _noise(rngs: Sequence[np.random.Generator], samples: int) -> np.ndarray:
+    """The next `samples` standard normal draws of every run from its own generator, shape
+    (samples, n_runs, 3)."""
+    return np.stack([r.standard_normal((samples, 3)) for r in rngs], axis=1)
 
-    def __init__(self, rngs):
-        self._rngs = rngs
-        self._buf = np.zeros((0, len(rngs), 3))
-        self._pos = 0
 
-    def next(self):
-        """Noise of the next sample, shape (n_runs, 3)."""
-        if self._pos == self._buf.shape[0]:
-            self._buf = np.stack([r.standard_normal((_NOISE_CHUNK, 3)) for r in self._rngs],
-                                 axis=1)
-            self._pos = 0
-        self._pos += 1
-        return self._buf[self._pos - 1]
+@compiled
+def _control(i: int, k: int, t_s: float, period_s: float, theta_d: float, ai: np.ndarray,
+             comp: np.ndarray, cfgs: np.ndarray, comp_out: np.ndarray, inner: np.ndarray,
+             inner_cfg: np.ndarray, theta_rec: np.ndarray, kp_rec: np.ndarray,
+             p_rec: np.ndarray, p_ref_rec: np.ndarray, u_rec: np.ndarray) -> None:
+    """Sample `k` (stamp `t_s` [s]) of run `i`: its AI volts `ai` (3) to angle and pressures,
+    the compensator and both pressure loops over `period_s` [s]; the record's sample k of run
+    i (theta, K_P, p, P_d, and the AO volts the plant then holds) filled."""
+    theta = scaling.volts_to_angle_deg(ai[0])
+    comp_law.compensator_step(comp[i], cfgs[i], t_s, theta_d, theta, comp_out[i])
+    for side in range(2):
+        p = scaling.volts_to_pressure_kpa(ai[1 + side])
+        p_ref = comp_out[i, comp_law.OUT_P_A + side]
+        volts = inner_law.pressure_loop_step(inner[2 * i + side], inner_cfg, p_ref, p, period_s)
+        p_rec[i, k, side], p_ref_rec[i, k, side] = p, p_ref
+        u_rec[i, k, side] = scaling.quantize_ao(volts)
+    theta_rec[i, k], kp_rec[i, k] = theta, comp_out[i, comp_law.OUT_KP]
+
+
+@compiled
+def _control_all(k: int, t_s: float, period_s: float, theta_d: np.ndarray, ai: np.ndarray,
+                 comp: np.ndarray, cfgs: np.ndarray, comp_out: np.ndarray, inner: np.ndarray,
+                 inner_cfg: np.ndarray, theta_rec: np.ndarray, kp_rec: np.ndarray,
+                 p_rec: np.ndarray, p_ref_rec: np.ndarray, u_rec: np.ndarray) -> None:
+    """`_control` of sample `k` for every run (a plant model of a test's, stepped in Python)."""
+    for i in range(ai.shape[0]):
+        _control(i, k, t_s, period_s, theta_d[i, k], ai[i], comp, cfgs, comp_out, inner,
+                 inner_cfg, theta_rec, kp_rec, p_rec, p_ref_rec, u_rec)
+
+
+@compiled(parallel=True)
+def _run_simulated(k0: int, k1: int, n_steps: int, t: np.ndarray, period_s: float,
+                   theta_d: np.ndarray, ai: np.ndarray, noise: np.ndarray, comp: np.ndarray,
+                   cfgs: np.ndarray, comp_out: np.ndarray, inner: np.ndarray,
+                   inner_cfg: np.ndarray, rows: np.ndarray, constants, theta_rec: np.ndarray,
+                   kp_rec: np.ndarray, p_rec: np.ndarray, p_ref_rec: np.ndarray,
+                   u_rec: np.ndarray) -> None:
+    """Samples k0 <= k < k1 of every run i on the simulated plant: `_control`, then the plant
+    step over the sample with the AO volts held (`noise[k - k0, i]`; not after the last)."""
+    for i in numba.prange(ai.shape[0]):                 # the runs are independent
+        for k in range(k0, k1):
+            _control(i, k, t[k], period_s, theta_d[i, k], ai[i], comp, cfgs, comp_out, inner,
+                     inner_cfg, theta_rec, kp_rec, p_rec, p_ref_rec, u_rec)
+            if k + 1 < n_steps:
+                plant_model.plant_step(rows[i], constants, u_rec[i, k, 0], u_rec[i, k, 1],
+                                       noise[k - k0, i], ai[i])
 
 
 def simulate_jobs(jobs: Sequence[Job], seed: int = 0, plant_params: Optional[PlantParams] = None,
@@ -233,68 +271,49 @@ def simulate_jobs(jobs: Sequence[Job], seed: int = 0, plant_params: Optional[Pla
     n_steps = int(n_valid.max())
     t = np.arange(n_steps) * T
 
-    # Regroup runs by (method, outer gains) into contiguous slices (views, no per-step gathers).
-    keys = [(list(Method).index(j.method), j.outer or cfg.outer) for j in jobs]
-    group_keys = list(dict.fromkeys(sorted(keys, key=lambda k: k[0])))
-    order = sorted(range(n), key=lambda i: group_keys.index(keys[i]))
-    inv = np.empty(n, dtype=int)
-    inv[order] = np.arange(n)
-    groups = []
-    start = 0
-    for key in group_keys:
-        count = keys.count(key)
-        method, outer = list(Method)[key[0]], key[1]
-        comp = Compensator(
-            CompensatorConfig(method=method, outer=outer, adaptive=cfg.adaptive,
-                              pseudo_diff_tau_s=cfg.pseudo_diff_tau_s),
-            limits=cfg.limits, p_start_kpa=cfg.p_start_kpa, sample_period_s=T, shape=(count,))
-        groups.append((slice(start, start + count), comp))
-        start += count
-    inner = PressureLoop(cfg.inner, centre_v=cfg.valve_centre_v, shape=(n, 2))
+    # Each run's compensator settings, one row per run (methods and outer gains may differ).
+    cfgs = np.array([CompensatorConfig(method=j.method, outer=j.outer or cfg.outer,
+                                       adaptive=cfg.adaptive,
+                                       pseudo_diff_tau_s=cfg.pseudo_diff_tau_s)
+                     .vector(cfg.limits, T) for j in jobs])
+    p_start = np.clip(np.asarray(cfg.p_start_kpa, dtype=float), cfg.limits.p_min_kpa,
+                      cfg.limits.p_max_kpa)
+    comp = comp_law.initial_state(0.0, np.tile(p_start, (n, 1)))
+    comp[:, comp_law.KP] = [(j.outer or cfg.outer).kp0_kpa_per_deg for j in jobs]
+    comp_out = np.zeros((n, comp_law.OUT_SIZE))
+    inner = PressureLoop(cfg.inner, centre_v=cfg.valve_centre_v)
+    inner_cfg = inner.vector()
+    inner_states = np.zeros((2 * n, inner_law.STATE_SIZE))
 
     # References, sampled up front, each held at its last value after its own end.
-    theta_d = np.empty((n_steps, n))
-    for col, i in enumerate(order):
+    theta_d = np.empty((n, n_steps))                   # run-major, as the record
+    for i, job in enumerate(jobs):
         tk = np.minimum(t, (n_valid[i] - 1) * T)
-        theta_d[:, col] = np.asarray(jobs[i].reference.value(tk), dtype=float)
+        theta_d[i] = np.asarray(job.reference.value(tk), dtype=float)
 
-    rngs = [np.random.default_rng([seed, jobs[i].repeat]) for i in order]
+    rngs = [np.random.default_rng([seed, job.repeat]) for job in jobs]
     state = plant.initial_state(rngs)
-    noise = _RunNoise(rngs)
-    ai = plant.read(state, noise.next())
+    ai = plant.read(state, _noise(rngs, 1)[0])
 
-    rec = {'theta': np.empty((n_steps, n)), 'kp': np.empty((n_steps, n)),
-           'p': np.empty((n_steps, n, 2)), 'p_ref': np.empty((n_steps, n, 2)),
-           'u': np.empty((n_steps, n, 2))}
-    p_ref = np.empty((n, 2))
-    kp = np.empty(n)
-    step = plant.step
-    for k in range(n_steps):
-        theta = scaling.volts_to_angle_deg(ai[:, 0])
-        p = scaling.volts_to_pressure_kpa(ai[:, 1:])
-        tk = t[k]
-        td = theta_d[k]
-        for sl, comp in groups:
-            out = comp.update(tk, td[sl], theta[sl])
-            p_ref[sl] = out.p_ref_kpa
-            kp[sl] = out.kp_kpa_per_deg
-        u = scaling.quantize_ao(inner.update(p_ref, p, T))
-        rec['theta'][k] = theta
-        rec['p'][k] = p
-        rec['p_ref'][k] = p_ref
-        rec['u'][k] = u
-        rec['kp'][k] = kp
-        if k + 1 < n_steps:
-            state, ai = step(state, u, noise.next())
-
-    # Back to job order, run-major, one series at a time (peak memory: the record plus one).
-    rec['theta_d'] = theta_d
-    del theta_d
-    series = {}
-    for name in ('theta_d', 'theta', 'kp', 'p', 'p_ref', 'u'):
-        arr = rec.pop(name)
-        series[name] = arr.swapaxes(0, 1)[inv]
-        del arr
+    # The record, run-major (one row per run), written in place sample by sample; chunks of
+    # samples bound the noise buffer's memory.
+    series = {'theta': np.empty((n, n_steps)), 'kp': np.empty((n, n_steps)),
+              'p': np.empty((n, n_steps, 2)), 'p_ref': np.empty((n, n_steps, 2)),
+              'u': np.empty((n, n_steps, 2))}
+    rec = (series['theta'], series['kp'], series['p'], series['p_ref'], series['u'])
+    for k0 in range(0, n_steps, _CHUNK):
+        k1 = min(k0 + _CHUNK, n_steps)
+        noise = _noise(rngs, k1 - k0 if k1 < n_steps else k1 - k0 - 1)
+        if isinstance(plant, SimulatedPlant):
+            _run_simulated(k0, k1, n_steps, t, T, theta_d, ai, noise, comp, cfgs,
+                           comp_out, inner_states, inner_cfg, state, plant.constants, *rec)
+            continue
+        for k in range(k0, k1):
+            _control_all(k, t[k], T, theta_d, ai, comp, cfgs, comp_out, inner_states,
+                         inner_cfg, *rec)
+            if k + 1 < n_steps:
+                state, ai = plant.step(state, series['u'][:, k], noise[k - k0])
+    series['theta_d'] = theta_d
     records = []
     for i, job in enumerate(jobs):
         m = int(n_valid[i])

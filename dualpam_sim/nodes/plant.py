@@ -39,7 +39,6 @@ from dualpam_drivers.ros.runtime import CycleMonitor, run_nodes
 from dualpam_drivers.topics import in_graph
 from dualpam_sim.physics.plant import Plant
 from dualpam_sim.physics.plant_config import SPECS, PlantConfig
-from dualpam_sim.physics.plant_single import SinglePlant
 
 __all__ = ['INITIAL_AO_V', 'START_POLL_S', 'PlantNode', 'main']
 
@@ -50,10 +49,10 @@ INITIAL_AO_V = 0.0
 
 
 class PlantNode(Node):
-    """The simulated plant; `plant` may inject a ready `Plant` of one actuator (default: the
-    scalar fast path `SinglePlant(seed=seed)`, the same trajectory as `Plant(n=1, seed=seed)`)."""
+    """The simulated plant; `plant` may inject a ready `Plant` of one actuator (default:
+    ``Plant(n=1, seed=[seed, repeat])``, stepped on floats with `Plant.step_one`)."""
 
-    def __init__(self, plant: Plant | SinglePlant | None = None, **kwargs) -> None:
+    def __init__(self, plant: Plant | None = None, **kwargs) -> None:
         super().__init__('plant', **kwargs)
         self.params = ValidatedParameters(self, SPECS, PlantConfig.from_values)
         cfg: PlantConfig = self.params.config
@@ -61,13 +60,11 @@ class PlantNode(Node):
         self.lockstep = cfg.lockstep
         self._n_samples = cfg.n_samples
         if plant is None:
-            plant = SinglePlant(cfg.plant_params(), seed=[cfg.seed, cfg.repeat])
+            plant = Plant(cfg.plant_params(), seed=(cfg.seed, cfg.repeat))
         self.plant = plant
-        if isinstance(plant, SinglePlant):
-            self._reset, self._step_plant = plant.reset_volts, plant.step_volts
-        else:                            # a `Plant`: its (1, 3) arrays as floats
-            self._reset = lambda: plant.reset()[0].tolist()
-            self._step_plant = lambda a, b: plant.step((a, b))[0].tolist()
+        plant.compile_now()
+        self._reset = lambda: plant.reset()[0].tolist()
+        self._step_plant = plant.step_one
         self._ao = (INITIAL_AO_V, INITIAL_AO_V)
         graph_ns = self.get_namespace()
         self.monitor = CycleMonitor(self, graph_ns, extra=lambda: {

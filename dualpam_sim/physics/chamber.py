@@ -8,41 +8,25 @@ the gas back to wall temperature (where ``p V = m R T``):
 
 ``n = 1`` and ``tau_th -> 0`` would be isothermal, ``n = 1.4`` and ``tau_th -> inf`` adiabatic.
 """
-import numpy as np
-
-from dualpam_sim.physics.params import PlantParams
+from dualpam_drivers.compiled import compiled
 
 __all__ = ['mass_at_rest', 'pressure_rate']
 
 
-def pressure_rate(p: np.ndarray, m: np.ndarray, volume: np.ndarray, volume_rate: np.ndarray,
-                  mdot: np.ndarray, params: PlantParams) -> np.ndarray:
-    """dp/dt of a chamber, Pa/s (arrays broadcast).
+@compiled
+def pressure_rate(p: float, m: float, volume: float, volume_rate: float, mdot: float,
+                  rt: float, n: float, thermal_tau_s: float) -> float:
+    """dp/dt of a chamber, Pa/s.
 
-    Parameters
-    ----------
-    p : numpy.ndarray
-        Chamber pressure, Pa absolute.
-    m : numpy.ndarray
-        Air mass, kg.
-    volume : numpy.ndarray
-        Chamber volume, m^3.
-    volume_rate : numpy.ndarray
-        dV/dt, m^3/s.
-    mdot : numpy.ndarray
-        Mass flow into the chamber, kg/s.
-    params : PlantParams
-        Gas constant, temperature, polytropic exponent and thermal time constant.
+    `p` Pa absolute, `m` kg, `volume` m^3, `volume_rate` m^3/s, `mdot` (into the chamber) kg/s;
+    `rt` = R T J/kg, `n` the polytropic exponent (-) and `thermal_tau_s` s.
     """
-    rt = params.gas_constant_j_per_kg_k * params.temperature_k
-    n = params.polytropic_n
-    relax = (m * rt - p * volume) / params.thermal_tau_s
+    relax = (m * rt - p * volume) / thermal_tau_s
     return (n * (rt * mdot - p * volume_rate) + relax) / volume
 
 
-def mass_at_rest(p: np.ndarray, volume: np.ndarray, params: PlantParams) -> np.ndarray:
-    """Air mass of a chamber at pressure ``p`` (Pa absolute) and wall temperature, kg.
-
-    ``volume`` is the chamber volume, m^3.
-    """
-    return p * volume / (params.gas_constant_j_per_kg_k * params.temperature_k)
+@compiled
+def mass_at_rest(p: float, volume: float, rt: float) -> float:
+    """Air mass of a chamber at pressure `p` (Pa absolute), volume `volume` (m^3) and wall
+    temperature (`rt` = R T, J/kg), kg."""
+    return p * volume / rt

@@ -19,32 +19,36 @@ bending, and differs between the two ends of a loop (asymmetry).
 """
 import numpy as np
 
-from dualpam_sim.physics.params import PlantParams
+from dualpam_drivers.compiled import compiled
 
 __all__ = ['friction_force', 'normal_load_pa', 'slip_update']
 
 
-def normal_load_pa(p_gauge_pa: np.ndarray, params: PlantParams) -> np.ndarray:
+@compiled
+def normal_load_pa(p_gauge_pa: float, p_ref_pa: float, gamma: float) -> float:
     """Pressure-equivalent normal load on the braid, Pa: ``p_ref (p / p_ref)^gamma`` (0 below 0)."""
-    p_ref = params.friction_ref_pressure_pa
-    ratio = np.maximum(p_gauge_pa, 0.0) / p_ref
-    if params.friction_pressure_exponent == 1.0:
-        return p_ref * ratio
-    return p_ref * ratio ** params.friction_pressure_exponent
+    ratio = max(p_gauge_pa, 0.0) / p_ref_pa
+    if gamma == 1.0:
+        return p_ref_pa * ratio
+    return p_ref_pa * ratio ** gamma
 
 
-def slip_update(z: np.ndarray, dx: np.ndarray, slip_limit: np.ndarray) -> np.ndarray:
-    """Element deflections, m, after a contraction displacement ``dx`` (m).
+@compiled
+def slip_update(z: np.ndarray, dx: float, normal_pa: float, scale: float,
+                slip_per_pa: np.ndarray) -> None:
+    """Move the element deflections `z` (m, in place) by the contraction displacement `dx`
+    (m); element i slides at its limit ``normal_pa * (scale * slip_per_pa[i])`` (m, = F_i /
+    k_i; `scale` the run's friction factor)."""
+    for i in range(z.shape[0]):
+        limit = normal_pa * (scale * slip_per_pa[i])
+        z[i] = min(max(z[i] + dx, -limit), limit)
 
-    ``z`` has shape ``(..., M)``, ``dx`` broadcasts against ``z[..., 0]``, ``slip_limit``
-    (m, = F_i / k_i) against ``z``.
-    """
-    return np.minimum(np.maximum(z + dx[..., None], -slip_limit), slip_limit)
 
-
-def friction_force(z: np.ndarray, stiffness: np.ndarray) -> np.ndarray:
-    """Total element force of each muscle, N: ``sum_i k_i z_i`` over the last axis.
-
-    ``z`` are the element deflections, m, shape ``(..., M)``; ``stiffness`` the ``k_i``, N/m.
-    """
-    return (z * stiffness).sum(axis=-1)     # not `@`: BLAS threads cost more than they save
+@compiled
+def friction_force(z: np.ndarray, stiffness: np.ndarray) -> float:
+    """Total element force of a muscle, N: ``sum_i k_i z_i`` (left to right); `z` m, the
+    stiffnesses N/m."""
+    total = z[0] * stiffness[0]
+    for i in range(1, z.shape[0]):
+        total = total + z[i] * stiffness[i]
+    return total

@@ -16,45 +16,58 @@ clamped at zero (a braid cannot push). An inextensible braid of fixed thread len
 A stretched muscle cannot pass the point where its fibres run straight (cos alpha = 1): there
 volume and contact area reach zero and stay there.
 """
+import math
 from functools import lru_cache
 
 import numpy as np
 
+from dualpam_drivers.compiled import compiled
 from dualpam_sim.physics.params import PlantParams
 
-__all__ = ['contact_area_ratio', 'force_n', 'volume_m3']
+__all__ = ['contact_area_ratio', 'force_n', 'muscle_constants', 'volume_m3']
+
+# Where `muscle_constants` puts each number.
+AREA, TONDU_A, TONDU_B, TONDU_K, THRESHOLD, COS0, V0B, SINCOS0 = range(8)
 
 
 @lru_cache(maxsize=32)
-def _constants(params: PlantParams) -> dict[str, float]:
+def muscle_constants(params: PlantParams) -> np.ndarray:
+    """The muscle's numbers as the compiled functions read them: area m^2, Tondu-Lopez a, b,
+    k (-), threshold Pa, cos(alpha0), V0 b m^3 and sin(alpha0) cos(alpha0)."""
     alpha = np.deg2rad(params.braid_angle_deg)
     sin0, cos0 = float(np.sin(alpha)), float(np.cos(alpha))
     area = float(np.pi * params.muscle_radius_m ** 2)
-    return dict(a=3.0 * cos0 ** 2 / sin0 ** 2, b=1.0 / sin0 ** 2, cos0=cos0,
-                sincos0=sin0 * cos0, area=area, v0=area * params.muscle_length_m)
+    b = 1.0 / sin0 ** 2
+    out = np.array([area, 3.0 * cos0 ** 2 / sin0 ** 2, b, params.tondu_k,
+                    params.threshold_pressure_pa, cos0, area * params.muscle_length_m * b,
+                    sin0 * cos0])
+    out.flags.writeable = False
+    return out
 
 
-def force_n(p_gauge_pa: np.ndarray, eps: np.ndarray, params: PlantParams) -> np.ndarray:
-    """Tension of a muscle, N, at gauge pressure (Pa) and contraction (-)."""
-    c = _constants(params)
-    p_eff = np.maximum(p_gauge_pa - params.threshold_pressure_pa, 0.0)
-    shape = c['a'] * (1.0 - params.tondu_k * eps) ** 2 - c['b']
-    return c['area'] * p_eff * np.maximum(shape, 0.0)
+@compiled
+def force_n(p_gauge_pa: float, eps: float, c: np.ndarray) -> float:
+    """Tension of a muscle, N, at gauge pressure `p_gauge_pa` (Pa) and contraction `eps` (-)."""
+    p_eff = max(p_gauge_pa - c[THRESHOLD], 0.0)
+    x = 1.0 - c[TONDU_K] * eps
+    shape = c[TONDU_A] * (x * x) - c[TONDU_B]
+    return c[AREA] * p_eff * max(shape, 0.0)
 
 
-def _cos_alpha(eps: np.ndarray, c: dict[str, float]) -> np.ndarray:
-    return np.minimum((1.0 - eps) * c['cos0'], 1.0)
+@compiled
+def _cos_alpha(eps: float, c: np.ndarray) -> float:
+    return min((1.0 - eps) * c[COS0], 1.0)
 
 
-def volume_m3(eps: np.ndarray, params: PlantParams) -> np.ndarray:
-    """Air volume of a muscle, m^3, at contraction ``eps`` (without the dead volume)."""
-    c = _constants(params)
+@compiled
+def volume_m3(eps: float, c: np.ndarray) -> float:
+    """Air volume of a muscle, m^3, at contraction `eps` (without the dead volume)."""
     cos_a = _cos_alpha(eps, c)
-    return c['v0'] * c['b'] * cos_a * (1.0 - cos_a * cos_a) / c['cos0']
+    return c[V0B] * cos_a * (1.0 - cos_a * cos_a) / c[COS0]
 
 
-def contact_area_ratio(eps: np.ndarray, params: PlantParams) -> np.ndarray:
+@compiled
+def contact_area_ratio(eps: float, c: np.ndarray) -> float:
     """Lateral bladder-braid contact area relative to rest, - (0 once the fibres are straight)."""
-    c = _constants(params)
     cos_a = _cos_alpha(eps, c)
-    return cos_a * np.sqrt(1.0 - cos_a * cos_a) / c['sincos0']
+    return cos_a * math.sqrt(1.0 - cos_a * cos_a) / c[SINCOS0]

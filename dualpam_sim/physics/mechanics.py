@@ -22,20 +22,10 @@ Vented muscles pull nothing and every friction element is relaxed, so the plate 
 import math
 from functools import lru_cache
 
-import numpy as np
-
+from dualpam_drivers.compiled import compiled
 from dualpam_sim.physics.params import PlantParams
 
-__all__ = ['CONTRACTION_SIGN', 'contractions', 'creep_update', 'damping_nms_per_rad',
-           'inertia_kg_m2', 'omega_update']
-
-#: Sign of each muscle's contraction per unit bending: column 0 is A (shortens), 1 is B.
-CONTRACTION_SIGN = np.array([1.0, -1.0])
-
-
-def contractions(theta_rad: np.ndarray, params: PlantParams) -> np.ndarray:
-    """Contractions of A and B, shape ``theta.shape + (2,)``, for bending angles in rad."""
-    return (params.lever_arm_m / params.muscle_length_m) * theta_rad[..., None] * CONTRACTION_SIGN
+__all__ = ['creep_gain', 'damping_nms_per_rad', 'inertia_kg_m2', 'omega_update']
 
 
 @lru_cache(maxsize=32)
@@ -52,37 +42,23 @@ def damping_nms_per_rad(params: PlantParams) -> float:
     return 2.0 * params.bending_damping_ratio * math.sqrt(k * inertia_kg_m2(params))
 
 
-def creep_update(theta_rad: np.ndarray, creep_rad: np.ndarray, params: PlantParams,
-                 h: float) -> np.ndarray:
-    """Position of the viscoelastic branch's dashpot after ``h`` s, rad (exact for a held angle)."""
-    return creep_rad + (theta_rad - creep_rad) * (-math.expm1(-h / params.creep_time_s))
+def creep_gain(params: PlantParams, h: float) -> float:
+    """The dashpot's share of the way to the angle over ``h`` s, - (exact for a held angle):
+    ``theta_v' = theta_v + (theta - theta_v) * creep_gain``."""
+    return -math.expm1(-h / params.creep_time_s)
 
 
-def omega_update(theta_rad: np.ndarray, omega_rad_s: np.ndarray, pull_n: np.ndarray,
-                 stiffness_nm_per_rad: float | np.ndarray, params: PlantParams,
-                 h: float, creep_rad: np.ndarray | float = 0.0) -> np.ndarray:
-    """Bending rate after a sub-step of ``h`` s, rad/s; pulls of A and B in N (last axis).
+@compiled
+def omega_update(theta: float, omega: float, pull_a: float, pull_b: float, creep: float,
+                 lever_arm_m: float, k_plate: float, k_creep: float, h_per_j: float,
+                 damping_den: float) -> float:
+    """Bending rate after a sub-step, rad/s; semi-implicit (springs and pulls explicit, damping
+    implicit, so any damping is stable):
 
-    Semi-implicit: springs and pulls explicit, damping implicit, so any damping is stable:
-    ``omega' = (omega + h (r (F_A - F_B) - k theta - k_v (theta - theta_v)) / J) / (1 + h c / J)``.
+        omega' = (omega + h (r (F_A - F_B) - k theta - k_v (theta - theta_v)) / J) / (1 + h c / J)
 
-    Parameters
-    ----------
-    theta_rad, omega_rad_s : numpy.ndarray
-        Bending angle, rad, and rate, rad/s, shape ``(n,)``.
-    creep_rad : numpy.ndarray or float
-        Dashpot position of the viscoelastic branch, rad (`creep_update`).
-    pull_n : numpy.ndarray
-        Net pulls of A and B, N, shape ``(n, 2)``.
-    stiffness_nm_per_rad : float or numpy.ndarray
-        Plate stiffness k, N m/rad (per run).
-    params : PlantParams
-        Lever arm, stiffness, and the bending mode (inertia and damping).
-    h : float
-        Sub-step, s.
+    `theta`, `creep` (theta_v) rad, `omega` rad/s, pulls N, `lever_arm_m` r m, stiffnesses
+    N m/rad, `h_per_j` = h / J and `damping_den` = 1 + h c / J.
     """
-    torque = (params.lever_arm_m * (pull_n[..., 0] - pull_n[..., 1])
-              - stiffness_nm_per_rad * theta_rad
-              - params.creep_stiffness_nm_per_rad * (theta_rad - creep_rad))
-    h_per_j = h / inertia_kg_m2(params)
-    return (omega_rad_s + h_per_j * torque) / (1.0 + h_per_j * damping_nms_per_rad(params))
+    torque = lever_arm_m * (pull_a - pull_b) - k_plate * theta - k_creep * (theta - creep)
+    return (omega + h_per_j * torque) / damping_den

@@ -1,4 +1,4 @@
-"""The simulated dual-PAM actuator: state, a pure step function and the `Plant` class.
+"""The simulated dual-PAM actuator: state, the compiled step and the `Plant` class.
 
 One call of :func:`step` is one 2 ms DAQ sample: the AO board quantises the valve commands,
 the line delays them (`dualpam_sim.physics.line`), then ``params.substeps`` fixed sub-steps
@@ -10,19 +10,28 @@ volts (`dualpam_sim.physics.sensors`).
 
 Units inside: SI, pressures absolute. `PlantState` exposes angle in deg and gauge pressures in
 kPa for tests and plots.
+
+One source: `plant_step` is that sample for one run, compiled (`dualpam_drivers.compiled`)
+over a flat state row (`StateLayout`) and the constants of `plant_constants`; the plant node,
+the rig emulator, the experiments' closed loop, calibration and tuning all run it.  Change the
+physics in the component modules it calls, once.
 """
-from dataclasses import dataclass, replace
+import math
+from dataclasses import dataclass
 from functools import lru_cache
+from typing import NamedTuple
 
 import numpy as np
 from numpy.typing import ArrayLike
 
 from dualpam_drivers import rig
+from dualpam_drivers.compiled import compiled
 from dualpam_drivers.daq import analog_scaling as scaling
 from dualpam_sim.physics import chamber, hysteresis, line, mckibben, mechanics, sensors, valve
 from dualpam_sim.physics.params import PlantParams
 
-__all__ = ['Plant', 'PlantState', 'chamber_volume_m3', 'net_pulls', 'step', 'vented_state']
+__all__ = ['Plant', 'PlantConstants', 'PlantState', 'StateLayout', 'plant_batch',
+           'plant_constants', 'plant_read', 'plant_step', 'vented_rows']
 
 
 @dataclass(frozen=True)
@@ -85,158 +94,232 @@ class PlantState:
         return self.p_gauge_kpa()[:, 1]
 
 
-@dataclass(frozen=True)
-class _Derived:
-    """Per-params constants hoisted out of the sub-step loop."""
+# One run's state row: these scalars, then both sides' command histories, both sides'
+# friction elements and the angle history (`StateLayout` gives where).
+(SPOOL, _SPOOL_B, RATE, _RATE_B, PLAY, _PLAY_B, MASS, _MASS_B, PRESSURE, _PRESSURE_B, THETA,
+ OMEGA, CREEP, READING, READING_INDEX, PHASE, SAMPLE, K_SCALE, F_SCALE) = range(19)
+_HEAD = 19
+# The plant-level numbers of `plant_constants` (`PlantConstants.c`).
+(H, PERIOD, SUBSTEPS, P_ATM, P_FLOOR, RT, POLY_N, THERMAL_TAU, CPR, LEVER, K_PLATE, K_CREEP,
+ CREEP_GAIN, H_PER_J, DAMPING_DEN, DEAD_VOLUME, FRICTION_P_REF, GAMMA, LATENCY, SENSOR_RATE,
+ NOISE_DEG, STEP_DEG, NOISE_KPA, N_COMMANDS, N_ELEMENTS, N_ANGLES) = range(26)
 
-    h: float
-    stiffness: np.ndarray        # (M,) N/m
-    slip_per_pa: np.ndarray      # (M,) m of slip per Pa (mu_i / k_i)
-    p_floor: float               # Pa absolute, numerical floor of chamber pressure
-    spool_matrix: np.ndarray     # (2, 2) exact spool transition over a sub-step
-    play_half_v: float           # V, half width of the spool's hysteresis play
-    delay_taps: tuple            # per sub-step: ((history index, weight), ...)
-    dead_volume_m3: float        # m^3, line plus fittings
+
+class StateLayout(NamedTuple):
+    """Where each part of a run's state row lies (offsets and lengths, floats)."""
+
+    commands: int      #: offset of side A's command history (B's follows), V
+    n_commands: int    #: commands kept per side
+    elements: int      #: offset of side A's friction elements (B's follows), m
+    n_elements: int    #: friction elements per side
+    angles: int        #: offset of the angle history (newest first), rad
+    n_angles: int      #: angles kept
+    size: int          #: row length
+
+    @classmethod
+    def of(cls, params: PlantParams) -> 'StateLayout':
+        """The layout for `params` (its delay, friction elements and sensor history)."""
+        hc, m = line.history_length(params), len(params.friction_stiffness_n_per_m)
+        ha = sensors.history_length(params)
+        return cls(_HEAD, hc, _HEAD + 2 * hc, m, _HEAD + 2 * hc + 2 * m, ha,
+                   _HEAD + 2 * hc + 2 * m + ha)
+
+
+class PlantConstants(NamedTuple):
+    """Every per-params number of the step, as the compiled code reads them."""
+
+    c: np.ndarray           #: plant-level numbers (index constants of this module)
+    valve: np.ndarray       #: `valve.valve_constants`
+    knots_v: np.ndarray     #: flow curve knots, V
+    knots_f: np.ndarray     #: flow curve openings, -
+    spool: np.ndarray       #: (2, 2) exact spool transition over a sub-step
+    muscle: np.ndarray      #: `mckibben.muscle_constants`
+    taps: np.ndarray        #: (substeps, n_commands) weights of the line's delay
+    stiffness: np.ndarray   #: (M,) friction element stiffnesses, N/m
+    slip_per_pa: np.ndarray  #: (M,) slip limit per Pa of normal load, m/Pa
 
 
 @lru_cache(maxsize=32)
-def _derived(params: PlantParams) -> _Derived:
+def plant_constants(params: PlantParams) -> PlantConstants:
+    """The constants of `plant_step` for `params` (cached per params)."""
+    layout = StateLayout.of(params)
+    h = params.sample_period_s / params.substeps
+    h_per_j = h / mechanics.inertia_kg_m2(params)
     stiffness = np.asarray(params.friction_stiffness_n_per_m, dtype=float)
-    weights = line.delay_weights(params)
-    return _Derived(
-        h=params.sample_period_s / params.substeps,
-        stiffness=stiffness,
-        slip_per_pa=np.asarray(params.friction_slip_n_per_pa, dtype=float) / stiffness,
-        p_floor=0.05 * params.p_atm_pa,
-        spool_matrix=valve.spool_matrix(params, params.sample_period_s / params.substeps),
-        play_half_v=params.spool_hysteresis_fraction * params.valve_half_span_v,
-        delay_taps=tuple(tuple((i, float(w)) for i, w in enumerate(row) if w > 1e-12)
-                         for row in weights),
-        dead_volume_m3=line.dead_volume_m3(params))
+    c = np.array([
+        h, params.sample_period_s, params.substeps, params.p_atm_pa, 0.05 * params.p_atm_pa,
+        params.gas_constant_j_per_kg_k * params.temperature_k, params.polytropic_n,
+        params.thermal_tau_s, params.lever_arm_m / params.muscle_length_m, params.lever_arm_m,
+        params.plate_stiffness_nm_per_rad, params.creep_stiffness_nm_per_rad,
+        mechanics.creep_gain(params, h), h_per_j,
+        1.0 + h_per_j * mechanics.damping_nms_per_rad(params), line.dead_volume_m3(params),
+        params.friction_ref_pressure_pa, params.friction_pressure_exponent,
+        params.angle_sensor_latency_s, params.angle_sensor_rate_hz, params.angle_noise_deg,
+        params.angle_resolution_deg, 1e-3 * params.pressure_noise_pa, layout.n_commands,
+        layout.n_elements, layout.n_angles])
+    knots_v, knots_f = valve.flow_curve_knots(params)
+    return PlantConstants(
+        c, valve.valve_constants(params), knots_v, knots_f,
+        valve.spool_matrix(params, h), mckibben.muscle_constants(params),
+        line.delay_weights(params), stiffness,
+        np.asarray(params.friction_slip_n_per_pa, dtype=float) / stiffness)
 
 
-def chamber_volume_m3(eps: np.ndarray, params: PlantParams) -> np.ndarray:
-    """Air volume of each chamber, m^3: the line and fittings plus the muscle at contraction eps."""
-    return _derived(params).dead_volume_m3 + mckibben.volume_m3(eps, params)
+@compiled
+def _volume(eps: float, dead_volume_m3: float, muscle: np.ndarray) -> float:
+    """Chamber volume, m^3: the line and fittings `dead_volume_m3` plus the muscle (constants
+    `muscle`) at contraction `eps`."""
+    return dead_volume_m3 + mckibben.volume_m3(eps, muscle)
 
 
-def vented_state(params: PlantParams, n: int,
-                 rng: np.random.Generator | None = None) -> PlantState:
-    """Both muscles at atmosphere, plate straight, valves centred, friction relaxed.
+@compiled
+def plant_read(row: np.ndarray, k: PlantConstants, noise: np.ndarray, ai: np.ndarray) -> None:
+    """The AI volts of one run's state `row` into `ai` ([angle, pressure A, pressure B], V),
+    with standard normal draws `noise` (3; the pressures use the last two)."""
+    _analog_inputs(row, k.c, noise, ai)
+
+
+@compiled
+def _analog_inputs(row: np.ndarray, c: np.ndarray, noise: np.ndarray, ai: np.ndarray) -> None:
+    ai[0] = sensors.analog_input(row[READING], False, 0.0, 0.0)
+    for side in range(2):
+        ai[1 + side] = sensors.analog_input((row[PRESSURE + side] - c[P_ATM]) * 1e-3, True,
+                                            noise[1 + side], c[NOISE_KPA])
+
+
+@compiled
+def plant_step(row: np.ndarray, k: PlantConstants, ao_a: float, ao_b: float,
+               noise: np.ndarray, ai: np.ndarray) -> None:
+    """One DAQ sample of one run with valve volts `ao_a`, `ao_b` (V, quantised and clipped to
+    0-10 V as the AO board does): `row` advanced in place, the AI volts into `ai` (3, V);
+    `noise` are the sample's standard normal draws [angle, pressure A, pressure B]."""
+    c, vc, mc = k.c, k.valve, k.muscle
+    hc, n_el, ha = int(c[N_COMMANDS]), int(c[N_ELEMENTS]), int(c[N_ANGLES])
+    n_sub, h, p_atm = int(c[SUBSTEPS]), c[H], c[P_ATM]
+    cmd, el = _HEAD, _HEAD + 2 * hc
+    angles = el + 2 * n_el
+    for side in range(2):                         # the newest command first
+        base = cmd + side * hc
+        for j in range(hc - 1, 0, -1):
+            row[base + j] = row[base + j - 1]
+        row[base] = scaling.quantize_ao(ao_a if side == 0 else ao_b)
+    for j in range(ha - 1, n_sub - 1, -1):        # room for this sample's angles
+        row[angles + j] = row[angles + j - n_sub]
+    k_plate = c[K_PLATE] * row[K_SCALE]
+    theta, omega, creep = row[THETA], row[OMEGA], row[CREEP]
+    eps = c[CPR] * theta
+    mdot_a = mdot_b = pull_a = pull_b = 0.0
+    for sub in range(n_sub):
+        for side in range(2):
+            # the valve (play, spool, flow) with the pressure at the sub-step's start
+            delayed = 0.0
+            for j in range(hc):
+                w = k.taps[sub, j]
+                if w > 1e-12:
+                    delayed = delayed + w * row[cmd + side * hc + j]
+            play = valve.play_update(row[PLAY + side], delayed, vc[valve.PLAY_HALF])
+            target = valve.spool_target(play, vc[valve.CENTRE], vc[valve.INV_HALF_SPAN])
+            s, rate = valve.spool_step(row[SPOOL + side], row[RATE + side], target, k.spool)
+            row[SPOOL + side], row[RATE + side], row[PLAY + side] = s, rate, play
+            p = row[PRESSURE + side]
+            mdot = valve.valve_mass_flow(s, p, vc, k.knots_v, k.knots_f)
+            z = row[el + side * n_el:el + (side + 1) * n_el]
+            pull = (mckibben.force_n(p - p_atm, eps if side == 0 else -eps, mc)
+                    - hysteresis.friction_force(z, k.stiffness))
+            if side == 0:
+                mdot_a, pull_a = mdot, pull
+            else:
+                mdot_b, pull_b = mdot, pull
+        # the bending: semi-implicit Euler, then the viscoelastic branch
+        omega = mechanics.omega_update(theta, omega, pull_a, pull_b, creep, c[LEVER],
+                                       k_plate, c[K_CREEP], c[H_PER_J], c[DAMPING_DEN])
+        theta_new = theta + h * omega
+        creep = creep + (theta_new - creep) * c[CREEP_GAIN]
+        eps_new = c[CPR] * theta_new
+        dtheta = c[LEVER] * (theta_new - theta)
+        for side in range(2):
+            e0, e1 = (eps, eps_new) if side == 0 else (-eps, -eps_new)
+            v0, v1 = _volume(e0, c[DEAD_VOLUME], mc), _volume(e1, c[DEAD_VOLUME], mc)
+            p, m = row[PRESSURE + side], row[MASS + side]
+            mdot = mdot_a if side == 0 else mdot_b
+            rate_p = chamber.pressure_rate(p, m, 0.5 * (v0 + v1), (v1 - v0) / h, mdot, c[RT],
+                                           c[POLY_N], c[THERMAL_TAU])
+            p = max(p + h * rate_p, c[P_FLOOR])
+            row[PRESSURE + side], row[MASS + side] = p, m + h * mdot
+            # the braid friction: Maxwell-slip elements with the pressure-dependent slip force
+            normal = (hysteresis.normal_load_pa(p - p_atm, c[FRICTION_P_REF], c[GAMMA])
+                      * mckibben.contact_area_ratio(e1, mc))
+            hysteresis.slip_update(row[el + side * n_el:el + (side + 1) * n_el],
+                                   dtheta if side == 0 else -dtheta, normal, row[F_SCALE],
+                                   k.slip_per_pa)
+        theta, eps = theta_new, eps_new
+        row[angles + n_sub - 1 - sub] = theta
+    row[THETA], row[OMEGA], row[CREEP] = theta, omega, creep
+    # the free-running angle sensor, then the AI board
+    row[SAMPLE] += 1.0
+    t_s = row[SAMPLE] * c[PERIOD]
+    index = sensors.angle_sample_index(t_s, row[PHASE], c[LATENCY], c[SENSOR_RATE])
+    if index != row[READING_INDEX]:
+        row[READING] = sensors.angle_sample(index, row[PHASE], t_s, row[angles:angles + ha],
+                                            noise[0], h, c[SENSOR_RATE], c[NOISE_DEG],
+                                            c[STEP_DEG])
+    row[READING_INDEX] = index
+    _analog_inputs(row, c, noise, ai)
+
+
+@compiled
+def plant_batch(rows: np.ndarray, k: PlantConstants, ao_volts: np.ndarray, noise: np.ndarray,
+                ai: np.ndarray) -> None:
+    """`plant_step` for every run i: row i of `rows`, `ao_volts` (n, 2), `noise` and `ai`
+    (n, 3)."""
+    for i in range(rows.shape[0]):
+        plant_step(rows[i], k, ao_volts[i, 0], ao_volts[i, 1], noise[i], ai[i])
+
+
+def vented_rows(params: PlantParams, n: int, rng: np.random.Generator | None = None) -> np.ndarray:
+    """State rows (n, `StateLayout.size`) of ``n`` runs: both muscles at atmosphere, plate
+    straight, valves centred, friction relaxed.
 
     With ``rng`` (a ``numpy.random.Generator``) the per-run stiffness and friction factors are
     drawn uniformly within ``params.stiffness_variation`` and ``params.friction_variation``,
     then the angle sensor's sampling phase uniformly in [0, 1); without it the factors are 1 and
     the phase 0.
     """
-    zeros = np.zeros(n)
-    if rng is None:
-        k_scale = f_scale = np.ones(n)
-        phase = np.zeros(n)
+    layout, k = StateLayout.of(params), plant_constants(params)
+    rows = np.zeros((n, layout.size))
+    if rng is not None:
+        rows[:, K_SCALE] = 1.0 + params.stiffness_variation * rng.uniform(-1.0, 1.0, n)
+        rows[:, F_SCALE] = 1.0 + params.friction_variation * rng.uniform(-1.0, 1.0, n)
+        rows[:, PHASE] = rng.uniform(0.0, 1.0, n)
     else:
-        k_scale = 1.0 + params.stiffness_variation * rng.uniform(-1.0, 1.0, n)
-        f_scale = 1.0 + params.friction_variation * rng.uniform(-1.0, 1.0, n)
-        phase = rng.uniform(0.0, 1.0, n)
-    volume = chamber_volume_m3(np.zeros((n, 2)), params)
-    p = np.full((n, 2), params.p_atm_pa)
-    centre = np.full((n, 2), params.valve_centre_v)
-    sample = np.zeros(n, dtype=np.int64)
+        rows[:, K_SCALE] = rows[:, F_SCALE] = 1.0
+    volume = k.c[DEAD_VOLUME] + mckibben.volume_m3(0.0, k.muscle)
+    rows[:, PLAY:PLAY + 2] = params.valve_centre_v
+    rows[:, layout.commands:layout.elements] = params.valve_centre_v
+    rows[:, PRESSURE:PRESSURE + 2] = params.p_atm_pa
+    rows[:, MASS:MASS + 2] = chamber.mass_at_rest(params.p_atm_pa, volume, k.c[RT])
+    rows[:, READING_INDEX] = [sensors.angle_sample_index(0.0, phase, k.c[LATENCY],
+                                                         k.c[SENSOR_RATE])
+                              for phase in rows[:, PHASE]]
+    return rows
+
+
+def state_of(rows: np.ndarray, params: PlantParams) -> PlantState:
+    """The `PlantState` (fresh arrays) of state rows (n, `StateLayout.size`)."""
+    lay = StateLayout.of(params)
+    pair = lambda at: rows[:, at:at + 2].copy()                          # noqa: E731
+    n = rows.shape[0]
     return PlantState(
-        spool=np.zeros((n, 2)), spool_rate=np.zeros((n, 2)), spool_play_v=centre,
-        command_history_v=np.repeat(centre[:, :, None], line.history_length(params), axis=2),
-        mass_kg=chamber.mass_at_rest(p, volume, params), p_pa=p,
-        theta_rad=zeros.copy(), omega_rad_s=zeros.copy(), creep_rad=zeros.copy(),
-        friction_z_m=np.zeros((n, 2, len(params.friction_stiffness_n_per_m))),
-        angle_history_rad=np.zeros((n, sensors.history_length(params))),
-        angle_reading_deg=zeros.copy(),
-        angle_sample_index=sensors.angle_sample_index(zeros, phase, params),
-        sensor_phase=phase, sample_index=sample,
-        stiffness_scale=k_scale, friction_scale=f_scale)
-
-
-def net_pulls(p_pa: np.ndarray, eps: np.ndarray, friction_z_m: np.ndarray,
-              params: PlantParams) -> np.ndarray:
-    """Net pull of each muscle, N: Tondu-Lopez force minus braid friction, shape (n, 2).
-
-    ``p_pa``: chamber pressures, Pa absolute, and ``eps``: contractions (-), both (n, 2);
-    ``friction_z_m``: Maxwell-slip deflections, m, (n, 2, M).
-    """
-    d = _derived(params)
-    return (mckibben.force_n(p_pa - params.p_atm_pa, eps, params)
-            - hysteresis.friction_force(friction_z_m, d.stiffness))
-
-
-def step(state: PlantState, ao_volts: ArrayLike, params: PlantParams,
-         noise: np.ndarray) -> tuple[PlantState, np.ndarray]:
-    """Advance one sample; returns ``(new_state, ai_volts)``.
-
-    Parameters
-    ----------
-    state : PlantState
-    ao_volts : array_like, shape (n, 2)
-        Valve commands [A, B], V; quantised and clipped to 0-10 V as the AO board does.
-    params : PlantParams
-    noise : ndarray, shape (n, 3)
-        Standard normal draws for the [angle, pressure A, pressure B] sensors (the angle's is
-        used when the angle sensor takes a new sample).
-
-    Returns
-    -------
-    new_state : PlantState
-    ai_volts : ndarray, shape (n, 3)
-        [angle sensor, pressure sensor A, pressure sensor B], V, 16-bit quantised.
-    """
-    d = _derived(params)
-    h = d.h
-    u = scaling.quantize_ao(ao_volts)
-    commands = np.concatenate([u[:, :, None], state.command_history_v[:, :, :-1]], axis=2)
-    s, rate, play = state.spool, state.spool_rate, state.spool_play_v
-    m, p = state.mass_kg, state.p_pa
-    theta, omega, z = state.theta_rad, state.omega_rad_s, state.friction_z_m
-    creep = state.creep_rad
-    k_plate = params.plate_stiffness_nm_per_rad * state.stiffness_scale
-    slip_per_pa = state.friction_scale[:, None, None] * d.slip_per_pa
-    eps = mechanics.contractions(theta, params)
-    volume = chamber_volume_m3(eps, params)
-    angles = []
-    for taps in d.delay_taps:
-        delayed = sum(w * commands[:, :, i] for i, w in taps)
-        play = valve.play_update(play, delayed, d.play_half_v)
-        s, rate = valve.spool_step(s, rate, valve.spool_target(play, params), d.spool_matrix)
-        mdot = valve.valve_mass_flow(s, p, params)
-        pull = net_pulls(p, eps, z, params)
-        omega = mechanics.omega_update(theta, omega, pull, k_plate, params, h, creep)
-        theta_new = theta + h * omega
-        creep = mechanics.creep_update(theta_new, creep, params, h)
-        eps_new = mechanics.contractions(theta_new, params)
-        volume_new = chamber_volume_m3(eps_new, params)
-        rate_p = chamber.pressure_rate(p, m, 0.5 * (volume + volume_new),
-                                       (volume_new - volume) / h, mdot, params)
-        p = np.maximum(p + h * rate_p, d.p_floor)
-        m = m + h * mdot
-        normal = (hysteresis.normal_load_pa(p - params.p_atm_pa, params)
-                  * mckibben.contact_area_ratio(eps_new, params))
-        dx = params.lever_arm_m * (theta_new - theta)[:, None] * mechanics.CONTRACTION_SIGN
-        z = hysteresis.slip_update(z, dx, normal[..., None] * slip_per_pa)
-        theta, eps, volume = theta_new, eps_new, volume_new
-        angles.append(theta)
-    keep = state.angle_history_rad.shape[1] - len(angles)
-    history = np.concatenate([np.stack(angles[::-1], axis=1), state.angle_history_rad[:, :keep]],
-                             axis=1)
-    sample = state.sample_index + 1
-    t_s = sample * params.sample_period_s
-    index = sensors.angle_sample_index(t_s, state.sensor_phase, params)
-    fresh = index != state.angle_sample_index
-    reading = np.where(fresh, sensors.angle_sample(index, state.sensor_phase, t_s, history,
-                                                   noise[:, 0], params),
-                       state.angle_reading_deg)
-    new_state = replace(state, spool=s, spool_rate=rate, spool_play_v=play,
-                        command_history_v=commands, mass_kg=m, p_pa=p, theta_rad=theta,
-                        omega_rad_s=omega, creep_rad=creep, friction_z_m=z,
-                        angle_history_rad=history, angle_reading_deg=reading,
-                        angle_sample_index=index, sample_index=sample)
-    ai = sensors.analog_inputs(reading, (p - params.p_atm_pa) * 1e-3, noise[:, 1:], params)
-    return new_state, ai
+        spool=pair(SPOOL), spool_rate=pair(RATE), spool_play_v=pair(PLAY),
+        command_history_v=rows[:, lay.commands:lay.elements].reshape(n, 2, lay.n_commands),
+        mass_kg=pair(MASS), p_pa=pair(PRESSURE), theta_rad=rows[:, THETA].copy(),
+        omega_rad_s=rows[:, OMEGA].copy(), creep_rad=rows[:, CREEP].copy(),
+        friction_z_m=rows[:, lay.elements:lay.angles].reshape(n, 2, lay.n_elements),
+        angle_history_rad=rows[:, lay.angles:lay.size].copy(),
+        angle_reading_deg=rows[:, READING].copy(),
+        angle_sample_index=rows[:, READING_INDEX].astype(np.int64),
+        sensor_phase=rows[:, PHASE].copy(), sample_index=rows[:, SAMPLE].astype(np.int64),
+        stiffness_scale=rows[:, K_SCALE].copy(), friction_scale=rows[:, F_SCALE].copy())
 
 
 class Plant:
@@ -248,19 +331,33 @@ class Plant:
         Physical constants (default: `PlantParams()`).
     n : int
         Number of independent runs stepped in parallel.
-    seed : int
+    seed : int or sequence of int
         Seed of the per-run plant variations and of the sensor noise; the same seed gives the
         same trajectory for the same commands.
     """
 
-    def __init__(self, params: PlantParams | None = None, n: int = 1, seed: int = 0) -> None:
+    def __init__(self, params: PlantParams | None = None, n: int = 1,
+                 seed: int | tuple[int, ...] = 0) -> None:
         if int(n) != n or n < 1:
             raise ValueError(f'n must be a positive integer, got {n!r}')
         self.params = PlantParams() if params is None else params
         self.n = int(n)
+        self._k = plant_constants(self.params)
+        self._ai = np.empty((self.n, 3))
         self.reset(seed)
 
-    def reset(self, seed: int | None = None) -> np.ndarray:
+    @property
+    def state(self) -> PlantState:
+        """The true state (fresh arrays)."""
+        return state_of(self._rows, self.params)
+
+    def set_variation(self, stiffness_scale: ArrayLike, friction_scale: ArrayLike) -> None:
+        """Put per-run factors on the plate stiffness and the braid friction (-, broadcast over
+        the runs) in the place of the seed's draws, until the next `reset`."""
+        self._rows[:, K_SCALE] = stiffness_scale
+        self._rows[:, F_SCALE] = friction_scale
+
+    def reset(self, seed: int | tuple[int, ...] | None = None) -> np.ndarray:
         """Vent both muscles and straighten the plate; re-seed when ``seed`` is given.
 
         Returns the AI volts of the vented state, shape (n, 3) (as `read`).
@@ -268,20 +365,36 @@ class Plant:
         if seed is not None:
             self.seed = seed
         self._rng = np.random.default_rng(self.seed)
-        self.state = vented_state(self.params, self.n, self._rng)
+        self._rows = vented_rows(self.params, self.n, self._rng)
         return self.read()
 
     def read(self) -> np.ndarray:
         """AI volts of the current state without advancing, shape (n, 3)."""
-        p_kpa = self.state.p_gauge_kpa(self.params.p_atm_pa)
         noise = self._rng.standard_normal((self.n, 3))
-        return sensors.analog_inputs(self.state.angle_reading_deg, p_kpa, noise[:, 1:],
-                                     self.params)
+        for i in range(self.n):
+            plant_read(self._rows[i], self._k, noise[i], self._ai[i])
+        return self._ai.copy()
 
     def step(self, ao_volts: ArrayLike) -> np.ndarray:
         """One sample with valve volts (n, 2) (or (2,) for all runs); returns AI volts (n, 3)."""
-        ao = np.broadcast_to(np.asarray(ao_volts, dtype=float), (self.n, 2))
+        ao = np.array(np.broadcast_to(np.asarray(ao_volts, dtype=float), (self.n, 2)))
         if not np.all(np.isfinite(ao)):
             raise ValueError('ao_volts must be finite')
-        self.state, ai = step(self.state, ao, self.params, self._rng.standard_normal((self.n, 3)))
-        return ai
+        plant_batch(self._rows, self._k, ao, self._rng.standard_normal((self.n, 3)), self._ai)
+        return self._ai.copy()
+
+    def compile_now(self) -> None:
+        """Compile (or load from the cache) the node's path now, on a scratch plant of these
+        params, so that the first real sample does not wait for numba."""
+        centre = self.params.valve_centre_v
+        Plant(self.params).step_one(centre, centre)
+
+    def step_one(self, ao_a: float, ao_b: float) -> list[float]:
+        """`step` of the first run on floats (the plant node's path): valve volts of A and B
+        (V) in, the AI volts ``[angle, pressure A, pressure B]`` (V) out; with ``n = 1`` the
+        same draws and trajectory as `step`."""
+        if not (math.isfinite(ao_a) and math.isfinite(ao_b)):
+            raise ValueError('ao_volts must be finite')
+        ai = self._ai[0]
+        plant_step(self._rows[0], self._k, ao_a, ao_b, self._rng.standard_normal(3), ai)
+        return ai.tolist()

@@ -12,12 +12,15 @@ Pressure sensors (SMC PSE540A-R06): analog, read at the DAQ's sampling instant, 
 white noise of ``pressure_noise_pa`` (std), then 1-5 V over 0-1 MPa gauge. The AI board
 quantises to 16 bit over +-10 V (0.0061 deg and 0.076 kPa per code).
 """
+import math
+
 import numpy as np
 
+from dualpam_drivers.compiled import compiled
 from dualpam_drivers.daq import analog_scaling as scaling
 from dualpam_sim.physics.params import PlantParams
 
-__all__ = ['analog_inputs', 'angle_sample', 'angle_sample_index', 'history_length']
+__all__ = ['analog_input', 'angle_sample', 'angle_sample_index', 'history_length']
 
 
 def history_length(params: PlantParams) -> int:
@@ -27,46 +30,41 @@ def history_length(params: PlantParams) -> int:
     return int(np.ceil(oldest / h)) + 2
 
 
-def angle_sample_index(t_s: np.ndarray, phase: np.ndarray, params: PlantParams) -> np.ndarray:
-    """Index of the newest sensor sample at the DAQ input at time ``t_s`` (s), -1 if none yet.
+@compiled
+def angle_sample_index(t_s: float, phase: float, latency_s: float, rate_hz: float) -> int:
+    """Index of the newest sensor sample at the DAQ input at time `t_s` (s), -1 if none yet.
 
-    Sensor sample j is taken at ``(j + phase) / rate`` (``phase`` in [0, 1), per run) and
-    arrives ``angle_sensor_latency_s`` later.
+    Sensor sample j is taken at ``(j + phase) / rate`` (`phase` in [0, 1), per run) and
+    arrives `latency_s` later.
     """
-    t_taken = t_s - params.angle_sensor_latency_s
-    return np.floor(t_taken * params.angle_sensor_rate_hz - phase).astype(np.int64)
+    return math.floor((t_s - latency_s) * rate_hz - phase)
 
 
-def angle_sample(index: np.ndarray, phase: np.ndarray, t_s: np.ndarray,
-                 history_rad: np.ndarray, noise: np.ndarray, params: PlantParams) -> np.ndarray:
-    """The value of sensor sample ``index`` (per run), deg: noisy angle rounded to the resolution.
+@compiled
+def angle_sample(index: int, phase: float, t_s: float, history_rad: np.ndarray, noise: float,
+                 h: float, rate_hz: float, noise_deg: float, step_deg: float) -> float:
+    """The value of sensor sample `index`, deg: the noisy angle rounded to `step_deg`.
 
-    ``history_rad`` (n, H) holds the true angle, rad, at ``t_s``, ``t_s - h``, ... (h the
-    sub-step); the angle at the sampling instant is interpolated linearly from it. ``noise`` are
-    standard normal draws (n,). Sample times before the history's start take its oldest angle.
+    `history_rad` holds the true angle, rad, at `t_s`, `t_s - h`, ... (`h` the sub-step, s);
+    the angle at the sampling instant is interpolated linearly from it.  `noise` is a
+    standard normal draw scaled by `noise_deg`.  Sample times before the history's start take
+    its oldest angle.
     """
-    h = params.sample_period_s / params.substeps
-    age = t_s - (index + phase) / params.angle_sensor_rate_hz
-    pos = np.clip(age / h, 0.0, history_rad.shape[1] - 1.0)
-    i0 = np.minimum(pos.astype(np.int64), history_rad.shape[1] - 2)
+    n_hist = history_rad.shape[0]
+    age = t_s - (index + phase) / rate_hz
+    pos = min(max(age / h, 0.0), n_hist - 1.0)
+    i0 = min(int(pos), n_hist - 2)
     w = pos - i0
-    rows = np.arange(history_rad.shape[0])
-    theta = (1.0 - w) * history_rad[rows, i0] + w * history_rad[rows, i0 + 1]
-    angle = np.rad2deg(theta) + params.angle_noise_deg * noise
-    step = params.angle_resolution_deg
-    return np.round(angle / step) * step
+    theta = (1.0 - w) * history_rad[i0] + w * history_rad[i0 + 1]
+    angle = theta * (180.0 / np.pi) + noise_deg * noise
+    return np.round(angle / step_deg) * step_deg
 
 
-def analog_inputs(angle_reading_deg: np.ndarray, p_gauge_kpa: np.ndarray, noise: np.ndarray,
-                  params: PlantParams) -> np.ndarray:
-    """AI volts, shape ``(n, 3)``: [angle, pressure A, pressure B].
-
-    ``angle_reading_deg`` (n,) is the angle sensor's output (`angle_sample`), ``p_gauge_kpa``
-    (n, 2) the true pressures; ``noise`` standard normal draws of shape (n, 2) for the pressure
-    sensors (zeros give the noiseless reading).
-    """
-    out = np.empty((noise.shape[0], 3))
-    out[:, 0] = scaling.angle_deg_to_volts(angle_reading_deg)
-    out[:, 1:] = scaling.pressure_kpa_to_volts(
-        p_gauge_kpa + 1e-3 * params.pressure_noise_pa * noise)
-    return scaling.quantize_ai(out)
+@compiled
+def analog_input(value: float, pressure: bool, noise: float, noise_kpa: float) -> float:
+    """AI volts of one channel as the board reports them: the angle reading `value` (deg) or,
+    with `pressure`, a gauge pressure `value` (kPa) plus `noise_kpa` times the standard normal
+    draw `noise`."""
+    if pressure:
+        return scaling.quantize_ai(scaling.pressure_kpa_to_volts(value + noise_kpa * noise))
+    return scaling.quantize_ai(scaling.angle_deg_to_volts(value))

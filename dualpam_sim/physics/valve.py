@@ -23,25 +23,19 @@ from functools import lru_cache
 import numpy as np
 from scipy.linalg import expm
 
+from dualpam_drivers.compiled import compiled
 from dualpam_sim.physics.params import PlantParams
 
-__all__ = ['LEAK_TEST_PRESSURE_PA', 'flow_curve_knots', 'flow_function', 'leakage_conductance',
-           'mass_flow', 'path_openings', 'play_update', 'spool_matrix', 'spool_step',
-           'spool_target', 'valve_mass_flow']
+__all__ = ['LEAK_TEST_PRESSURE_PA', 'flow_curve_knots', 'leakage_conductance', 'mass_flow',
+           'opening', 'play_update', 'spool_matrix', 'spool_step', 'spool_target',
+           'valve_constants', 'valve_mass_flow']
 
 #: Upstream pressure at which the data sheet states the leakage, Pa gauge (6 bar).
 LEAK_TEST_PRESSURE_PA = 600e3
 
-
-@lru_cache(maxsize=32)
-def _constants(params: PlantParams) -> dict:
-    g = params.sonic_conductance_m3_per_s_pa * params.rho_ref_kg_per_m3
-    knots_v, knots_f = flow_curve_knots(params)
-    return dict(g_supply=g, g_exhaust=g * params.exhaust_conductance_ratio,
-                g_leak=leakage_conductance(params) * params.rho_ref_kg_per_m3,
-                p_supply=params.p_atm_pa + params.p_supply_gauge_pa,
-                knots_v=knots_v, knots_f=knots_f,
-                play_half_v=params.spool_hysteresis_fraction * params.valve_half_span_v)
+# Where `valve_constants` puts each number.
+(CENTRE, HALF_SPAN, INV_HALF_SPAN, PLAY_HALF, G_SUPPLY, G_EXHAUST, G_LEAK, P_SUPPLY, P_ATM,
+ CRITICAL, INV_ONE_MINUS_B, X_MAX, INV_ONE_MINUS_R_LAM) = range(13)
 
 
 def flow_curve_knots(params: PlantParams) -> tuple[np.ndarray, np.ndarray]:
@@ -69,20 +63,6 @@ def leakage_conductance(params: PlantParams) -> float:
     return q_anr_m3_per_s / (LEAK_TEST_PRESSURE_PA + params.p_atm_pa)
 
 
-def play_update(y: np.ndarray, u: np.ndarray, half_width: float) -> np.ndarray:
-    """Output of a play (backlash) operator, V: ``y`` moves only once ``u`` is half_width away.
-
-    ``y`` is the previous output and ``u`` the input, both V; ``half_width`` in V.
-    """
-    return np.minimum(np.maximum(y, u - half_width), u + half_width)
-
-
-def spool_target(u_volts: np.ndarray, params: PlantParams) -> np.ndarray:
-    """Spool position a constant command ``u_volts`` (V) drives toward, in [-1, 1]."""
-    x = (u_volts - params.valve_centre_v) * (1.0 / params.valve_half_span_v)
-    return np.minimum(np.maximum(x, -1.0), 1.0)
-
-
 def spool_matrix(params: PlantParams, h: float) -> np.ndarray:
     """Exact transition over ``h`` s of (position - target, rate) of the spool, 2 x 2.
 
@@ -92,60 +72,83 @@ def spool_matrix(params: PlantParams, h: float) -> np.ndarray:
     return expm(np.array([[0.0, 1.0], [-w * w, -2.0 * params.spool_damping_ratio * w]]) * h)
 
 
-def spool_step(s: np.ndarray, rate: np.ndarray, target: np.ndarray,
-               matrix: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Spool position (-) and rate (1/s) after one sub-step toward ``target`` (-).
+@lru_cache(maxsize=32)
+def valve_constants(params: PlantParams) -> np.ndarray:
+    """The valve's numbers as the compiled functions read them (index constants above):
+    centre and half span V, play half width V, mass conductances kg/(s Pa), supply and
+    atmosphere Pa absolute, and the ISO 6358 ratios."""
+    g = params.sonic_conductance_m3_per_s_pa * params.rho_ref_kg_per_m3
+    b, r_lam = params.critical_ratio, params.laminar_ratio
+    out = np.array([params.valve_centre_v, params.valve_half_span_v,
+                    1.0 / params.valve_half_span_v,
+                    params.spool_hysteresis_fraction * params.valve_half_span_v,
+                    g, g * params.exhaust_conductance_ratio,
+                    leakage_conductance(params) * params.rho_ref_kg_per_m3,
+                    params.p_atm_pa + params.p_supply_gauge_pa, params.p_atm_pa, b,
+                    1.0 / (1.0 - b), (r_lam - b) / (1.0 - b), 1.0 / (1.0 - r_lam)])
+    out.flags.writeable = False
+    return out
 
-    ``matrix`` is `spool_matrix` for the sub-step.
-    """
+
+@compiled
+def play_update(y: float, u: float, half_width: float) -> float:
+    """Output of a play (backlash) operator, V: `y` (the last output) moves only once the
+    input `u` is `half_width` away, all in V."""
+    return min(max(y, u - half_width), u + half_width)
+
+
+@compiled
+def spool_target(u_volts: float, centre_v: float, inv_half_span: float) -> float:
+    """Spool position a constant command `u_volts` (V) drives toward, in [-1, 1]."""
+    return min(max((u_volts - centre_v) * inv_half_span, -1.0), 1.0)
+
+
+@compiled
+def spool_step(s: float, rate: float, target: float,
+               matrix: np.ndarray) -> tuple[float, float]:
+    """Spool position (-) and rate (1/s) after one sub-step toward `target` (-); `matrix` is
+    `spool_matrix` for the sub-step."""
     e = s - target
     return (target + matrix[0, 0] * e + matrix[0, 1] * rate,
             matrix[1, 0] * e + matrix[1, 1] * rate)
 
 
-def path_openings(s: np.ndarray, params: PlantParams) -> tuple[np.ndarray, np.ndarray]:
-    """Openings of the supply and exhaust paths at spool position ``s``, fractions of full stroke.
-
-    From the progressive flow curve (`flow_curve_knots`), each in [0, 1].
-    """
-    c = _constants(params)
-    f = np.interp(params.valve_centre_v + params.valve_half_span_v * s, c['knots_v'],
-                  c['knots_f'])
-    return np.maximum(f, 0.0), np.maximum(-f, 0.0)
-
-
-def flow_function(ratio: np.ndarray, b: float, r_lam: float) -> np.ndarray:
-    """ISO 6358 flow function phi of the pressure ratio p_down/p_up in [0, 1] (dimensionless).
-
-    ``b`` is the critical pressure ratio and ``r_lam`` the laminar ratio (both -).
-    """
-    x = np.minimum(np.maximum((ratio - b) * (1.0 / (1.0 - b)), 0.0), (r_lam - b) / (1.0 - b))
-    return np.sqrt(1.0 - x * x) * np.minimum(1.0, (1.0 - ratio) * (1.0 / (1.0 - r_lam)))
-
-
-def _flow(g: np.ndarray, p_1: np.ndarray, p_2: np.ndarray, params: PlantParams) -> np.ndarray:
-    hi = np.maximum(p_1, p_2)
-    lo = (p_1 + p_2) - hi
-    phi = flow_function(lo / hi, params.critical_ratio, params.laminar_ratio)
-    return np.copysign(g * hi * phi, p_1 - p_2)
+@compiled
+def opening(s: float, c: np.ndarray, knots_v: np.ndarray, knots_f: np.ndarray) -> float:
+    """Signed opening of the flow curve at spool position `s` (`flow_curve_knots`, linear
+    between them; numpy.interp's arithmetic): > 0 toward supply, < 0 toward exhaust."""
+    x = c[CENTRE] + c[HALF_SPAN] * s
+    last = knots_v.shape[0] - 1
+    if x > knots_v[last]:
+        return knots_f[last]
+    if x < knots_v[0]:
+        return knots_f[0]
+    j = 0
+    while j < last and knots_v[j + 1] <= x:
+        j += 1
+    if j == last or knots_v[j] == x:
+        return knots_f[j]
+    slope = (knots_f[j + 1] - knots_f[j]) / (knots_v[j + 1] - knots_v[j])
+    return slope * (x - knots_v[j]) + knots_f[j]
 
 
-def mass_flow(conductance: np.ndarray, p_1: np.ndarray, p_2: np.ndarray,
-              params: PlantParams) -> np.ndarray:
-    """Mass flow from port 1 to port 2, kg/s (negative when it runs from 2 to 1).
+@compiled
+def mass_flow(g: float, p_1: float, p_2: float, c: np.ndarray) -> float:
+    """ISO 6358 mass flow from port 1 to port 2 (negative from 2 to 1), kg/s, through a path
+    of mass conductance `g` [kg/(s Pa)]; pressures Pa absolute."""
+    hi = p_1 if p_1 >= p_2 else p_2
+    ratio = ((p_1 + p_2) - hi) / hi
+    x = min(max((ratio - c[CRITICAL]) * c[INV_ONE_MINUS_B], 0.0), c[X_MAX])
+    phi = math.sqrt(1.0 - x * x) * min(1.0, (1.0 - ratio) * c[INV_ONE_MINUS_R_LAM])
+    return math.copysign(g * hi * phi, p_1 - p_2)
 
-    ``conductance`` is the sonic conductance of the path, m^3/(s Pa); pressures in Pa absolute.
-    """
-    return _flow(conductance * params.rho_ref_kg_per_m3, p_1, p_2, params)
 
-
-def valve_mass_flow(s: np.ndarray, p_chamber: np.ndarray, params: PlantParams) -> np.ndarray:
-    """Net mass flow into a chamber through the valve at spool position ``s``, kg/s.
-
-    ``s`` is the normalised spool position (-), ``p_chamber`` the chamber pressure, Pa absolute.
-    """
-    c = _constants(params)
-    open_supply, open_exhaust = path_openings(s, params)
-    leak = c['g_leak'] * np.maximum(1.0 - np.abs(s), 0.0)
-    return (_flow(c['g_supply'] * open_supply + leak, c['p_supply'], p_chamber, params)
-            - _flow(c['g_exhaust'] * open_exhaust + leak, p_chamber, params.p_atm_pa, params))
+@compiled
+def valve_mass_flow(s: float, p_chamber: float, c: np.ndarray, knots_v: np.ndarray,
+                    knots_f: np.ndarray) -> float:
+    """Net mass flow into a chamber at pressure `p_chamber` [Pa absolute] through the valve at
+    spool position `s` (-), kg/s: supply path in, exhaust path out, both leaking near centre."""
+    f = opening(s, c, knots_v, knots_f)
+    leak = c[G_LEAK] * max(1.0 - abs(s), 0.0)
+    return (mass_flow(c[G_SUPPLY] * max(f, 0.0) + leak, c[P_SUPPLY], p_chamber, c)
+            - mass_flow(c[G_EXHAUST] * max(-f, 0.0) + leak, p_chamber, c[P_ATM], c))
