@@ -183,8 +183,11 @@ class SimulatedPlant:
 
 def _noise(rngs: Sequence[np.random.Generator], samples: int) -> np.ndarray:
     """The next `samples` standard normal draws of every run from its own generator, shape
-    (samples, n_runs, 3)."""
-    return np.stack([r.standard_normal((samples, 3)) for r in rngs], axis=1)
+    (n_runs, samples, 3)."""
+    out = np.empty((len(rngs), samples, 3))
+    for r, run in zip(rngs, out):
+        r.standard_normal(out=run)
+    return out
 
 
 @compiled
@@ -225,14 +228,14 @@ def _run_simulated(k0: int, k1: int, n_steps: int, t: np.ndarray, period_s: floa
                    kp_rec: np.ndarray, p_rec: np.ndarray, p_ref_rec: np.ndarray,
                    u_rec: np.ndarray) -> None:
     """Samples k0 <= k < k1 of every run i on the simulated plant: `_control`, then the plant
-    step over the sample with the AO volts held (`noise[k - k0, i]`; not after the last)."""
+    step over the sample with the AO volts held (`noise[i, k - k0]`; not after the last)."""
     for i in numba.prange(ai.shape[0]):                 # the runs are independent
         for k in range(k0, k1):
             _control(i, k, t[k], period_s, theta_d[i, k], ai[i], comp, cfgs, comp_out, inner,
                      inner_cfg, theta_rec, kp_rec, p_rec, p_ref_rec, u_rec)
             if k + 1 < n_steps:
                 plant_model.plant_step(rows[i], constants, u_rec[i, k, 0], u_rec[i, k, 1],
-                                       noise[k - k0, i], ai[i])
+                                       noise[i, k - k0], ai[i])
 
 
 def simulate_jobs(jobs: Sequence[Job], seed: int = 0, plant_params: Optional[PlantParams] = None,
@@ -293,7 +296,7 @@ def simulate_jobs(jobs: Sequence[Job], seed: int = 0, plant_params: Optional[Pla
 
     rngs = [np.random.default_rng([seed, job.repeat]) for job in jobs]
     state = plant.initial_state(rngs)
-    ai = plant.read(state, _noise(rngs, 1)[0])
+    ai = plant.read(state, _noise(rngs, 1)[:, 0])
 
     # The record, run-major (one row per run), written in place sample by sample; chunks of
     # samples bound the noise buffer's memory.
@@ -312,7 +315,7 @@ def simulate_jobs(jobs: Sequence[Job], seed: int = 0, plant_params: Optional[Pla
             _control_all(k, t[k], T, theta_d, ai, comp, cfgs, comp_out, inner_states,
                          inner_cfg, *rec)
             if k + 1 < n_steps:
-                state, ai = plant.step(state, series['u'][:, k], noise[k - k0])
+                state, ai = plant.step(state, series['u'][:, k], noise[:, k - k0])
     series['theta_d'] = theta_d
     records = []
     for i, job in enumerate(jobs):
