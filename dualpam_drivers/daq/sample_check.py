@@ -29,9 +29,8 @@ def check_sample(volts: tuple, cfg: DriverConfig) -> tuple | str:
     lo, hi = cfg.pressure_sensor_min_v, cfg.pressure_sensor_max_v
     if not (lo <= v_a <= hi and lo <= v_b <= hi):
         return 'pressure_out_of_range'
-    # scaling.volts_to_angle_deg and volts_to_pressure_kpa, on floats (no numpy per sample)
-    angle = v_angle / scaling.ANGLE_V_PER_DEG
+    angle = float(scaling.volts_to_angle_deg(v_angle))
     if not cfg.angle_min_deg <= angle <= cfg.angle_max_deg:
         return 'angle_out_of_range'
-    return (angle, (v_a - scaling.PRESSURE_OFFSET_V) / scaling.PRESSURE_V_PER_KPA,
-            (v_b - scaling.PRESSURE_OFFSET_V) / scaling.PRESSURE_V_PER_KPA)
+    return (angle, float(scaling.volts_to_pressure_kpa(v_a)),
+            float(scaling.volts_to_pressure_kpa(v_b)))
