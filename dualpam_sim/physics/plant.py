@@ -31,7 +31,7 @@ from dualpam_sim.physics import chamber, hysteresis, line, mckibben, mechanics, 
 from dualpam_sim.physics.params import PlantParams
 
 __all__ = ['Plant', 'PlantConstants', 'PlantState', 'StateLayout', 'plant_batch',
-           'plant_constants', 'plant_read', 'plant_step', 'vented_rows']
+           'plant_constants', 'plant_read', 'plant_step', 'state_of', 'vented_rows']
 
 
 @dataclass(frozen=True)
