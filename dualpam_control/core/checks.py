@@ -1,13 +1,33 @@
-"""Validation of scalar parameter fields, shared by the frozen value objects of the core.
+"""Validation shared by the core: scalar parameter fields, and a batch's per-sample inputs.
 
 Every parameter dataclass of `dualpam_control.core` checks its fields in ``__post_init__``
 with `check_number`, so a bad value fails at construction with one `ValueError` that names the
-owner, the field and its unit.
+owner, the field and its unit.  The stateful batch classes take their inputs through
+`batch_columns`.
 """
 import math
 import numbers
 
-__all__ = ['check_number']
+import numpy as np
+
+__all__ = ['batch_columns', 'check_number']
+
+
+def batch_columns(owner: str, shape: tuple[int, ...], *values) -> list[np.ndarray]:
+    """Each of `values` (scalars or arrays) broadcast to the batch `shape`, as a fresh flat
+    float array (what the compiled batch loops take); ValueError naming `owner` when one does
+    not broadcast."""
+    n = int(np.prod(shape, dtype=int))
+    columns = []
+    for value in values:
+        column = np.empty(n)
+        try:
+            column.reshape(shape)[...] = value
+        except ValueError:
+            raise ValueError(f'{owner}: inputs of shape {np.shape(value)} do not broadcast to '
+                             f'the batch shape {shape}') from None
+        columns.append(column)
+    return columns
 
 
 def check_number(owner: str, name: str, value: object, unit: str = '', *,

@@ -37,7 +37,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from dualpam_control.core.adaptive_gain import LAW_SIZE, AdaptiveGainParams, adaptive_gain
-from dualpam_control.core.checks import check_number
+from dualpam_control.core.checks import batch_columns, check_number
 from dualpam_control.core.gain_bounds import GainBounds
 from dualpam_control.core.outer_loop import OuterGains, PressureLimits, outer_loop
 from dualpam_control.core.pseudo_diff import DEFAULT_TAU_S, pseudo_diff
@@ -73,7 +73,7 @@ class Method(StrEnum):
         return float(list(Method).index(self))
 
 
-_PID, _PID_AF = 0.0, 2.0        # Method.PID.code, Method.PID_AF.code (compiled code reads them)
+_PID, _PID_AF = Method.PID.code, Method.PID_AF.code    # what compiled code compares
 
 
 @dataclass(frozen=True)
@@ -356,15 +356,8 @@ class Compensator:
         Returns a `CompensatorStep` of fresh arrays (batch shape; `shape + (2,)` for the
         pressures).  `t_s` may be a scalar (one clock for the batch) or per element.
         """
-        n = self._n
-        t, theta_d, theta = np.empty(n), np.empty(n), np.empty(n)
-        try:
-            t.reshape(self.shape)[...] = t_s
-            theta_d.reshape(self.shape)[...] = theta_d_deg
-            theta.reshape(self.shape)[...] = theta_deg
-        except ValueError:
-            raise ValueError(f'Compensator.update: inputs of shape {np.shape(theta_d_deg)} do '
-                             f'not broadcast to the batch shape {self.shape}') from None
+        t, theta_d, theta = batch_columns('Compensator.update', self.shape, t_s, theta_d_deg,
+                                          theta_deg)
         out = self._outs
         compensator_batch(self._state, self._cfgs, t, theta_d, theta, out)
         pair, one = self.shape + (2,), self.shape

@@ -22,7 +22,7 @@ from typing import Self
 import numpy as np
 from numpy.typing import ArrayLike
 
-from dualpam_control.core.checks import check_number
+from dualpam_control.core.checks import batch_columns, check_number
 from dualpam_control.core.pid import pid
 from dualpam_drivers import rig
 from dualpam_drivers.compiled import compiled
@@ -189,16 +189,8 @@ class PressureLoop:
         numpy.ndarray
             Valve commands, V, shape `shape` (the centre voltage where the sample is rejected).
         """
-        n = self._n
-        p_ref, p, dt = np.empty(n), np.empty(n), np.empty(n)
-        try:
-            p_ref.reshape(self.shape)[...] = p_ref_kpa
-            p.reshape(self.shape)[...] = p_kpa
-            dt.reshape(self.shape)[...] = dt_s
-        except ValueError:
-            raise ValueError(f'PressureLoop.update: inputs of shape {np.shape(p_ref_kpa)} do '
-                             f'not broadcast to the batch shape {self.shape}') from None
-        volts = np.empty(n)
+        p_ref, p, dt = batch_columns('PressureLoop.update', self.shape, p_ref_kpa, p_kpa, dt_s)
+        volts = np.empty(self._n)
         pressure_loop_batch(self._state, self._cfg, p_ref, p, dt, volts)
         self.volts = volts.reshape(self.shape)
         return self.volts.copy()

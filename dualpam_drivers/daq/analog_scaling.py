@@ -64,6 +64,12 @@ def _to_code(volts: float, v_min: float, lsb: float) -> float:
     return min(max(code, 0.0), _CODES - 1.0)
 
 
+@compiled
+def _to_volts(code: float, v_min: float, lsb: float) -> float:
+    """The volts of `code` of a converter whose range starts at `v_min` with step `lsb`, V."""
+    return v_min + code * lsb
+
+
 @ufunc(_F)
 def ai_volts_to_code(volts: float) -> float:
     """AI volts -> board code 0..65535 (float array of integers), saturating outside +-10 V."""
@@ -73,13 +79,13 @@ def ai_volts_to_code(volts: float) -> float:
 @ufunc(_F)
 def ai_code_to_volts(code: float) -> float:
     """AI board code -> V."""
-    return AI_MIN_V + code * AI_LSB_V
+    return _to_volts(code, AI_MIN_V, AI_LSB_V)
 
 
 @ufunc(_F)
 def quantize_ai(volts: float) -> float:
     """What the AI board reports for an input voltage, V (16 bit, clipped to +-10 V)."""
-    return AI_MIN_V + _to_code(volts, AI_MIN_V, AI_LSB_V) * AI_LSB_V
+    return _to_volts(_to_code(volts, AI_MIN_V, AI_LSB_V), AI_MIN_V, AI_LSB_V)
 
 
 @ufunc(_F)
@@ -91,13 +97,13 @@ def ao_volts_to_code(volts: float) -> float:
 @ufunc(_F)
 def ao_code_to_volts(code: float) -> float:
     """AO board code -> V."""
-    return AO_MIN_V + code * AO_LSB_V
+    return _to_volts(code, AO_MIN_V, AO_LSB_V)
 
 
 @ufunc(_F)
 def quantize_ao(volts: float) -> float:
     """What the AO board puts out for a commanded voltage, V (16 bit, clipped to 0-10 V)."""
-    return AO_MIN_V + _to_code(volts, AO_MIN_V, AO_LSB_V) * AO_LSB_V
+    return _to_volts(_to_code(volts, AO_MIN_V, AO_LSB_V), AO_MIN_V, AO_LSB_V)
 
 
 @ufunc(_F)

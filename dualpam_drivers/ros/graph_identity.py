@@ -9,7 +9,7 @@ line that names the topic and both identities.  The driver (`announce`) draws th
 when none is given and publishes it, latched, on ``daq_driver/graph_id``; another node given
 no identity adopts the first announcement and drops every sample until then.
 """
-from collections.abc import Callable, Iterable
+from collections.abc import Iterable
 
 from rclpy.node import Node
 from std_msgs.msg import String
@@ -42,18 +42,15 @@ class GraphIdentity:
     outgoing : iterable
         The node's preallocated messages (rings' messages, reused messages): their
         ``header.frame_id`` is set to the identity, now and when it is adopted.
-    on_known : callable, optional
-        Called once the identity is known, if it was not at construction (adopted).
     """
 
     def __init__(self, node: Node, graph_ns: str, announce: bool = False,
-                 outgoing: Iterable = (), on_known: Callable[[], None] | None = None) -> None:
+                 outgoing: Iterable = ()) -> None:
         self._node = node
         self._params = ValidatedParameters(node, SPECS, GraphConfig.from_values)
         given = self._params.config.graph_id
         self.membership = GraphMembership(given or (draw_graph_id() if announce else ''))
         self._outgoing = list(outgoing)
-        self._on_known = on_known
         if announce:
             pub = node.create_publisher(String, topics.GRAPH_ID, wire.ARMING_QOS)
             pub.publish(String(data=self.membership.identity))
@@ -81,9 +78,10 @@ class GraphIdentity:
         """True if `msg` (with a ``header``) carries this graph's identity; else it is dropped:
         counted, and reported once (`topic` names where it came from)."""
         frame_id = msg.header.frame_id
-        if frame_id == self.membership.identity and frame_id:
+        admission = self.membership.admit(frame_id)
+        if admission is Admission.OURS:
             return True
-        self._drop(self.membership.admit(frame_id), frame_id, topic)
+        self._drop(admission, frame_id, topic)
         return False
 
     def _drop(self, admission: Admission, frame_id: str, topic: str) -> None:
@@ -105,8 +103,6 @@ class GraphIdentity:
             self._stamp_outgoing()
             self._node.get_logger().info(f'graph_id {self.membership.identity!r} adopted from '
                                          'the driver')
-            if self._on_known is not None:
-                self._on_known()
         elif admission is not Admission.OURS:
             self._drop(admission, msg.data, topics.DRIVER_GRAPH_ID)
 

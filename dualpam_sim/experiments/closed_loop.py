@@ -176,8 +176,7 @@ class SimulatedPlant:
     def read(self, state: np.ndarray, noise: np.ndarray) -> np.ndarray:
         """AI volts of `state` without advancing, shape (n, 3)."""
         ai = np.empty((state.shape[0], 3))
-        for i in range(state.shape[0]):
-            plant_model.plant_read(state[i], self.constants, noise[i], ai[i])
+        plant_model.plant_read_batch(state, self.constants, np.ascontiguousarray(noise), ai)
         return ai
 
 

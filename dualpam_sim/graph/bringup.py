@@ -180,14 +180,16 @@ def node_process(exe: str) -> list:
     return [sys.executable, '-m', 'dualpam_drivers.ros.executable', NODES[exe][0]]
 
 
+def _namespace_remap(namespace: str) -> list:
+    """The ROS arguments that put a node into `namespace` (none for the root)."""
+    return [] if namespace == '/' else ['-r', f'__ns:={namespace}']
+
+
 def recorder_command(bag, namespace: str) -> list:
     """argv of the recorder of the graph in `namespace` into directory `bag`: in the graph's
     namespace, recording that graph only (``graph_only``)."""
-    cmd = node_process('recorder') + ['--ros-args', '-p', f'output:={bag}',
-                                      '-p', 'graph_only:=true']
-    if namespace != '/':
-        cmd += ['-r', f'__ns:={namespace}']
-    return cmd
+    return node_process('recorder') + ['--ros-args', '-p', f'output:={bag}',
+                                       '-p', 'graph_only:=true', *_namespace_remap(namespace)]
 
 
 def node_command(exe: str, ns: str, options: GraphOptions) -> list:
@@ -195,9 +197,8 @@ def node_command(exe: str, ns: str, options: GraphOptions) -> list:
     cmd = pin_prefix(exe, options.pin_cpus)
     if options.rt_priority and exe in CRITICAL:
         cmd += ['chrt', '--fifo', str(options.rt_priority)]
-    cmd += node_process(exe) + ['--ros-args', *options.ros_remaps()]
-    if options.node_namespace(ns) != '/':
-        cmd += ['-r', f'__ns:={options.node_namespace(ns)}']
+    cmd += node_process(exe) + ['--ros-args', *options.ros_remaps(),
+                                *_namespace_remap(options.node_namespace(ns))]
     for f in options.files():
         cmd += ['--params-file', f]
     for name, value in options.node_overrides(exe):

@@ -31,7 +31,8 @@ from dualpam_sim.physics import chamber, hysteresis, line, mckibben, mechanics, 
 from dualpam_sim.physics.params import PlantParams
 
 __all__ = ['Plant', 'PlantConstants', 'PlantState', 'StateLayout', 'plant_batch',
-           'plant_constants', 'plant_read', 'plant_step', 'state_of', 'vented_rows']
+           'plant_constants', 'plant_read', 'plant_read_batch', 'plant_step', 'state_of',
+           'vented_rows']
 
 
 @dataclass(frozen=True)
@@ -176,15 +177,19 @@ def _volume(eps: float, dead_volume_m3: float, muscle: np.ndarray) -> float:
 def plant_read(row: np.ndarray, k: PlantConstants, noise: np.ndarray, ai: np.ndarray) -> None:
     """The AI volts of one run's state `row` into `ai` ([angle, pressure A, pressure B], V),
     with standard normal draws `noise` (3; the pressures use the last two)."""
-    _analog_inputs(row, k.c, noise, ai)
-
-
-@compiled
-def _analog_inputs(row: np.ndarray, c: np.ndarray, noise: np.ndarray, ai: np.ndarray) -> None:
+    c = k.c
     ai[0] = sensors.analog_input(row[READING], False, 0.0, 0.0)
     for side in range(2):
         ai[1 + side] = sensors.analog_input((row[PRESSURE + side] - c[P_ATM]) * 1e-3, True,
                                             noise[1 + side], c[NOISE_KPA])
+
+
+@compiled
+def plant_read_batch(rows: np.ndarray, k: PlantConstants, noise: np.ndarray,
+                     ai: np.ndarray) -> None:
+    """`plant_read` for every run i: row i of `rows`, `noise` and `ai` (n, 3)."""
+    for i in range(rows.shape[0]):
+        plant_read(rows[i], k, noise[i], ai[i])
 
 
 @compiled
@@ -264,7 +269,7 @@ def plant_step(row: np.ndarray, k: PlantConstants, ao_a: float, ao_b: float,
                                             noise[0], h, c[SENSOR_RATE], c[NOISE_DEG],
                                             c[STEP_DEG])
     row[READING_INDEX] = index
-    _analog_inputs(row, c, noise, ai)
+    plant_read(row, k, noise, ai)
 
 
 @compiled
@@ -293,7 +298,7 @@ def vented_rows(params: PlantParams, n: int, rng: np.random.Generator | None = N
         rows[:, PHASE] = rng.uniform(0.0, 1.0, n)
     else:
         rows[:, K_SCALE] = rows[:, F_SCALE] = 1.0
-    volume = k.c[DEAD_VOLUME] + mckibben.volume_m3(0.0, k.muscle)
+    volume = _volume(0.0, k.c[DEAD_VOLUME], k.muscle)
     rows[:, PLAY:PLAY + 2] = params.valve_centre_v
     rows[:, layout.commands:layout.elements] = params.valve_centre_v
     rows[:, PRESSURE:PRESSURE + 2] = params.p_atm_pa
@@ -370,9 +375,7 @@ class Plant:
 
     def read(self) -> np.ndarray:
         """AI volts of the current state without advancing, shape (n, 3)."""
-        noise = self._rng.standard_normal((self.n, 3))
-        for i in range(self.n):
-            plant_read(self._rows[i], self._k, noise[i], self._ai[i])
+        plant_read_batch(self._rows, self._k, self._rng.standard_normal((self.n, 3)), self._ai)
         return self._ai.copy()
 
     def step(self, ao_volts: ArrayLike) -> np.ndarray:
