@@ -15,10 +15,10 @@ from setuptools import find_packages, setup
 
 PACKAGE = 'dualpam'
 
-# The node table (executables and tools) is dualpam_sim/graph/node_table.py, loaded by path: it
+# The node table (executables and tools) is dualpam_bringup/node_table.py, loaded by path: it
 # imports nothing, so this works before the package is installed.
 TABLE = runpy.run_path(os.path.join(os.path.dirname(os.path.abspath(__file__)),
-                                    'dualpam_sim', 'graph', 'node_table.py'))
+                                    'dualpam_bringup', 'node_table.py'))
 NODES = TABLE['NODES']
 
 LAUNCHER_DIR = os.path.join('build', 'ros_launchers')

@@ -2,7 +2,7 @@
 
 A process that a dualpam command starts must not outlive the command when the command dies
 without stopping it (SIGKILL, a crash): an orphaned DAQ driver keeps the valves where they
-were (`dualpam_drivers.ros.parent_death`, `dualpam_sim.graph.child_processes`), and an
+were (`dualpam_drivers.ros.parent_death`, `dualpam_bringup.graph.child_processes`), and an
 orphaned evaluation worker of a fit keeps a core busy (`dualpam_sim.calibration.evaluators`).
 """
 import ctypes

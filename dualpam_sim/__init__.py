@@ -1,6 +1,7 @@
-"""Simulation: the plant, the graph on it, experiments and tools (layer 3: may import both others).
+"""Simulation: the twin of the actuator (layer 3: may import drivers and control).
 
 Pure: physics (the plant model), experiments (closed loop on the core, paper protocol, demo,
-characterisation), tools (the dualpam command, doc blocks, protocol benchmark).  ROS: nodes
-(plant), graph (bring-up, in-process runs, the main job, graph and recorder benchmarks).
+characterisation), calibration (fitting the twin), tuning (the law's parameters on the twin),
+rig_emulator (the fake DAQ board and angle sensor), tools (what their commands share).  ROS:
+nodes (the plant node).
 """

@@ -1,8 +1,8 @@
 """The dualpam node graph on the real rig, for a ROS 2 install (`ros2 launch`).
 
 Equivalent to ``dualpam rig`` (doc/rig.md): the simulated graph of the package's node table
-(`dualpam_sim.graph.node_table.GRAPH`) without the plant, the DAQ driver on the Contec backend.
-The driver and both pressure loops run composed in one process (`dualpam_sim.graph.rig_critical`:
+(`dualpam_bringup.node_table.GRAPH`) without the plant, the DAQ driver on the Contec backend.
+The driver and both pressure loops run composed in one process (`dualpam_bringup.rig_critical`:
 SCHED_FIFO at ``rt_priority`` and mlockall where permitted, one warning line where not); the
 reference, both position loops and the recorder in their own processes.
 
@@ -47,9 +47,9 @@ from launch.substitutions import EnvironmentVariable, LaunchConfiguration, PathJ
 from launch_ros.actions import Node
 from launch_ros.substitutions import FindPackageShare
 
+from dualpam_bringup import rig_critical
+from dualpam_bringup.node_table import GRAPH, graph_name
 from dualpam_drivers.sampling.graph_membership import draw_graph_id
-from dualpam_sim.graph import rig_critical
-from dualpam_sim.graph.node_table import GRAPH, graph_name
 
 #: Run in the critical process, not on their own.
 _CRITICAL = ('daq_driver', 'pressure_loop')

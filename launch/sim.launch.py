@@ -1,7 +1,7 @@
 """The dualpam node graph on the simulated plant, for a ROS 2 install (`ros2 launch`).
 
 Equivalent to ``dualpam sim``: the nodes of the package's node table
-(`dualpam_sim.graph.node_table.GRAPH`), each in its own process, all reading the same
+(`dualpam_bringup.node_table.GRAPH`), each in its own process, all reading the same
 parameters file.
 
     ros2 launch dualpam sim.launch.py
@@ -36,8 +36,8 @@ from launch_ros.actions import Node
 from launch_ros.parameter_descriptions import ParameterValue
 from launch_ros.substitutions import FindPackageShare
 
+from dualpam_bringup.node_table import GRAPH, graph_name
 from dualpam_drivers.sampling.graph_membership import draw_graph_id
-from dualpam_sim.graph.node_table import GRAPH, graph_name
 
 
 def graph_clock(namespace):

@@ -1,6 +1,9 @@
-"""Shared test set-up: ROS traffic stays on this machine, in a DDS domain of this run's own."""
+"""Shared test set-up: ROS traffic stays on this machine, in a DDS domain of this run's own;
+a test that starts a process carries the ``slow`` marker."""
+import _posixsubprocess
 import os
 import signal
+import subprocess
 
 import pytest
 
@@ -9,6 +12,32 @@ import pytest
 # above about 101, Fast DDS's ports (7400 + 250 * id + ...) reach Linux's ephemeral range.
 os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
 os.environ.setdefault('ROS_DOMAIN_ID', str(1 + os.getpid() % 99))
+
+
+@pytest.fixture(autouse=True)
+def _processes_only_in_slow_tests(request, monkeypatch):
+    """A test without the ``slow`` marker that starts a process (subprocess, multiprocessing,
+    fork, posix_spawn; in its body or its function-scoped fixtures) fails, naming the call, so
+    that ``-m "not slow"`` stays the fast pure subset (doc/testing.md)."""
+    if request.node.get_closest_marker('slow'):
+        yield
+        return
+    started = []
+
+    def refuse(name):
+        def call(*args, **kwargs):
+            started.append(name)
+            raise RuntimeError(f'{request.node.nodeid} starts a process ({name}) but is not '
+                               'marked slow')
+        return call
+    monkeypatch.setattr(_posixsubprocess, 'fork_exec', refuse('fork_exec'))  # multiprocessing
+    monkeypatch.setattr(subprocess, '_fork_exec', refuse('subprocess'))
+    for name in ('fork', 'posix_spawn', 'posix_spawnp'):
+        monkeypatch.setattr(os, name, refuse(name))
+    yield
+    if started:
+        pytest.fail(f'starts a process ({", ".join(started)}) but is not marked slow: add '
+                    '@pytest.mark.slow', pytrace=False)
 
 
 @pytest.fixture
@@ -65,7 +94,7 @@ def one_row_problem():
 
     from dualpam_control.core.compensator import Method
     from dualpam_sim.calibration import parameters
-    from dualpam_sim.calibration.problems import TableProblem
+    from dualpam_sim.calibration.residuals import TableProblem
     from dualpam_sim.calibration.targets import TargetRow
     from dualpam_sim.physics.params import PlantParams
 
@@ -87,7 +116,7 @@ def calibrate_start(tmp_path):
     column of its residuals.csv by label."""
     import csv
 
-    from dualpam_sim.tools import cli
+    from dualpam_bringup import cli
 
     def run(*options):
         table = tmp_path / 't.csv'
@@ -107,7 +136,7 @@ def calibrate_start(tmp_path):
 @pytest.fixture
 def fixed_gain_limit(monkeypatch):
     """``dualpam calibrate --gain-limit`` with a term that runs no sweep and gives its
-    `RESIDUALS` whatever the twin (the sweep's own residuals: test_calibrate_gain_limit.py);
+    `RESIDUALS` whatever the twin (the sweep's own residuals: test/sim/test_gain_limit.py);
     yields the patched term class."""
     from dataclasses import dataclass
 

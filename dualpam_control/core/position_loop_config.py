@@ -7,10 +7,10 @@ beyond the paper, `dualpam_control.core.gain_bounds`; ``paper_exact: true`` turn
 side, pressure limits, start pressure, rate and mode are read-only (`FIXED_SPECS`).  A set of
 values is validated together: e.g. a leak threshold must lie below the guard's limit.
 
-Each descriptor range is one the core accepts at both ends (`test/test_node_params.py` checks
-every bound): where the core needs a value > 0 (K_P(0), b1, b2, c1, c2, Theta) the range starts
-at `SMALLEST_POSITIVE` (1e-6 in the parameter's unit; Theta at 1 deg), and the pressure
-limits' ranges leave room for p_min_kpa < p_max_kpa.
+Each descriptor range is one the core accepts at both ends
+(`test/package/test_node_parameters.py` checks every bound): where the core needs a value > 0
+(K_P(0), b1, b2, c1, c2, Theta) the range starts at `SMALLEST_POSITIVE` (1e-6 in the parameter's
+unit; Theta at 1 deg), and the pressure limits' ranges leave room for p_min_kpa < p_max_kpa.
 """
 from dataclasses import dataclass
 

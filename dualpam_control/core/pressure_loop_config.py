@@ -3,8 +3,9 @@
 Pure, so tools and tests read the table without rclpy; the `pressure_loop` node declares it.
 The inner PID gains are live (`GAIN_SPECS`, paper Sec. III, Table II); the valve range, start
 pressure, reference delay and timeout, rate and mode are read-only (`FIXED_SPECS`).
-Each descriptor range is one the core accepts at both ends (`test/test_node_params.py` checks
-every bound): the valve ranges leave room for valve_min_v < valve_centre_v < valve_max_v.
+Each descriptor range is one the core accepts at both ends
+(`test/package/test_node_parameters.py` checks every bound): the valve ranges leave room for
+valve_min_v < valve_centre_v < valve_max_v.
 """
 from dataclasses import dataclass
 

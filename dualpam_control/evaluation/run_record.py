@@ -2,7 +2,7 @@
 
 The one result type of a run, whoever made it: the vectorised closed loop on the core
 (`dualpam_sim.experiments.closed_loop`), the node graph run in one process
-(`dualpam_sim.graph.in_process`), a recorded bag (`dualpam_control.tools.score`) and the
+(`dualpam_bringup.graph.in_process`), a recorded bag (`dualpam_control.tools.score`) and the
 open-loop hysteresis characterisation (`dualpam_sim.experiments.characterize`).  Series are in
 the core's units (deg, kPa gauge, V, s; `dualpam_drivers.units` converts from the wire), one row
 per sample; a series a source does not have is None, and a sample a signal is missing for is

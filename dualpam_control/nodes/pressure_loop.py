@@ -6,15 +6,10 @@ pressure sample (``pressure``, `sensor_msgs/FluidPressure`, Pa absolute)
 and publishes ``valve_command`` (`sensor_msgs/JointState`, ``valve_<side>``, V) stamped with
 the sample it answers.  This is the graph's critical path: sample -> driver -> here -> driver.
 
-Which P_d (``pressure_reference``) answers sample k is the core's reference-delay policy
-(`dualpam_control.core.reference_delay`): with ``reference_delay_samples`` d = 1 (the
-default) the one computed from sample k-d, so the position loop is off the critical path.  In
-lockstep the loop waits for exactly that P_d (deterministic; one sample, 2 ms, of delay on the
-pressure reference is the only difference from the core closed loop, which uses d = 0), and
-holds its first answer until the first P_d has arrived.  In real time it never waits: a late
-P_d is replaced by the newest older one, and after ``reference_timeout_samples`` samples
-without a new P_d it stops answering, so the driver's watchdog vents both PAMs.  A repeated
-sample is answered by repeating the answer (`StampGate`).
+Which P_d (``pressure_reference``) answers sample k, in lockstep and in real time, is the
+core's reference-delay policy (`dualpam_control.core.reference_delay`, parameters
+``reference_delay_samples`` and ``reference_timeout_samples``).  A repeated sample is answered
+by repeating the answer (`StampGate`).
 
 With ``hold_while_disarmed`` (config/rig.yaml) the loop holds (cleared, the centre voltage)
 while the driver's latched ``/daq_driver/arming_state`` is not ``armed``, and until it first

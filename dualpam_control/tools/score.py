@@ -174,14 +174,16 @@ class BagScores:
     description: str
     outputs: tuple[str, ...] = ()
 
-    def summary(self) -> str:
-        """What ``dualpam score`` prints: the mean metrics, then the files written."""
+    def metrics_line(self) -> str:
+        """One line: how many runs, the scored periods and the mean metrics."""
         m = self.mean
-        lines = [f'scored {len(self.runs)} run(s), {self.description}: MAE {m["mae_deg"]:.3g} '
-                 f'deg, RMSE {m["rmse_deg"]:.3g} deg, e_max {m["e_max_deg"]:.3g} deg, '
-                 f'e_min {m["e_min_deg"]:.3g} deg, Var {m["var_deg2"]:.3g} deg^2']
-        lines += [f'  {path}' for path in self.outputs]
-        return '\n'.join(lines)
+        return (f'scored {len(self.runs)} run(s), {self.description}: MAE {m["mae_deg"]:.3g} '
+                f'deg, RMSE {m["rmse_deg"]:.3g} deg, e_max {m["e_max_deg"]:.3g} deg, '
+                f'e_min {m["e_min_deg"]:.3g} deg, Var {m["var_deg2"]:.3g} deg^2')
+
+    def summary(self) -> str:
+        """What ``dualpam score`` prints: the metrics line, then the files written."""
+        return '\n'.join([self.metrics_line(), *(f'  {path}' for path in self.outputs)])
 
 
 def _stamped(bag, topic, value):

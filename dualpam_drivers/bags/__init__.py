@@ -2,5 +2,7 @@
 
 `writer` (with `mcap_summary`, the summary kept current after every chunk) and `reader`;
 `definitions` reads message definitions and type hashes from the installed interface files.
-Deserializing messages needs rclpy: `dualpam_drivers.ros.bag_messages`.
+The recorder's policies: `record_options` (its parameters), `topic_selection` (what it
+records), `qos_choice` (how it subscribes), `parameter_snapshot` (which nodes' parameters go
+into ``custom_data``).  Deserializing messages needs rclpy: `dualpam_drivers.ros.bag_messages`.
 """

@@ -19,7 +19,7 @@ import yaml
 
 from dualpam_drivers import rig
 from dualpam_drivers.daq import analog_scaling as scaling
-from dualpam_drivers.daq.calibration import LinearCalibration
+from dualpam_drivers.daq.sensor_scale import LinearCalibration
 from dualpam_drivers.errors import CommandError
 from dualpam_drivers.parameters import ParamSpec, defaults
 

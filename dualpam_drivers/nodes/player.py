@@ -42,6 +42,7 @@ from rclpy.serialization import deserialize_message
 from rosgraph_msgs.msg import Clock
 
 from dualpam_drivers.bags.reader import BagError, open_bag
+from dualpam_drivers.bags.record_options import split_names
 from dualpam_drivers.errors import CommandError
 from dualpam_drivers.parameters import ParamSpec
 from dualpam_drivers.ros.bag_messages import message_class
@@ -60,10 +61,6 @@ REPLAY_PREFIX = 'replay-'
 _SERVICE_PERIOD_S = 0.1
 _COMPATIBILITY = ('reliability', 'durability', 'deadline', 'liveliness',
                   'liveliness_lease_duration')
-
-
-def _split(text: str) -> tuple[str, ...]:
-    return tuple(t for t in re.split(r'[,\s]+', text) if t)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -116,7 +113,7 @@ class PlayOptions:
     def from_parameters(cls, values: Mapping[str, object]) -> 'PlayOptions':
         """Build from the node's parameter values (a comma separated string for topics)."""
         values = dict(values)
-        values['topics'] = _split(values['topics'])
+        values['topics'] = split_names(values['topics'])
         return cls(**values)
 
 

@@ -10,7 +10,7 @@ Started by ``ros2 run``, the process also gets SIGTERM when ``ros2 run`` dies
 Only the interpreter's own start-up (about 25 ms from exec here, before the console script's
 first line runs) is left to the default dispositions: no Python code can act earlier.
 
-The console scripts of the package call it (`dualpam_sim.graph.node_table`); from a shell::
+The console scripts of the package call it (`dualpam_bringup.node_table`); from a shell::
 
     python -m dualpam_drivers.ros.executable dualpam_control.nodes.reference --ros-args ...
 

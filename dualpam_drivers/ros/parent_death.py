@@ -7,7 +7,7 @@ the kernel to send it SIGTERM when its parent dies (Linux ``PR_SET_PDEATHSIG``),
 request like any other (`dualpam_drivers.ros.stop_signals`): the driver vents on its way out.
 A node started any other way (a shell, ``nohup``, ``ros2 launch``) keeps its parent's
 semantics; the supervising commands of dualpam set the same request on their children
-(`dualpam_sim.graph.child_processes`).
+(`dualpam_bringup.graph.child_processes`).
 
 No rclpy here: this module is imported before rclpy is.
 """

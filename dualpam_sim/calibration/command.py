@@ -35,7 +35,7 @@ from dualpam_sim.calibration.bag_runs import read_recorded_run
 from dualpam_sim.calibration.evaluators import add_evaluator_options, make_evaluator
 from dualpam_sim.calibration.fit import fit
 from dualpam_sim.calibration.gain_limit import GainLimitTerm
-from dualpam_sim.calibration.problems import BagProblem, TableProblem, extra_labels
+from dualpam_sim.calibration.residuals import BagProblem, TableProblem, extra_labels
 from dualpam_sim.calibration.targets import read_target_files
 from dualpam_sim.calibration.trends_term import TrendsTerm
 from dualpam_sim.physics.params_file import add_plant_params_option, plant_params_from_args

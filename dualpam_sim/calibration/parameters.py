@@ -3,7 +3,7 @@
 Each row names a `PlantParams` field. A tuple field (the friction elements) is fitted as one
 number, its first element; the other elements keep their ratios to it. Bounds are physical
 ranges (sources in doc/plant.md), narrowed for the braid friction and the exhaust path to where
-the twin keeps the hysteresis trends of paper Sec. II-B (`test/test_characterize.py`: wider
+the twin keeps the hysteresis trends of paper Sec. II-B (`test/sim/test_characterize.py`: wider
 zones with bending, asymmetric loops, rate independence). ``smooth`` parameters change the
 metrics smoothly and are fitted by bounded least squares; the others (friction and the valve's
 low-flow band, which move stick-slip events and so change the metrics in steps) by CMA-ES.

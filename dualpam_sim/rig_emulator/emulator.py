@@ -26,8 +26,8 @@ import time
 import numpy as np
 
 from dualpam_drivers.daq import analog_scaling as scaling
-from dualpam_drivers.daq.calibration import LinearCalibration
 from dualpam_drivers.daq.rig_config import RigConfig
+from dualpam_drivers.daq.sensor_scale import LinearCalibration
 from dualpam_sim.physics.plant import Plant
 from dualpam_sim.rig_emulator.fake_board import FakeBoard
 from dualpam_sim.rig_emulator.fake_i2c import FakeBendLabsBus

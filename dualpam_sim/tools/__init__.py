@@ -1,1 +1,1 @@
-"""The dualpam command and its pure helpers (doc blocks, benchmark tables, protocol benchmark)."""
+"""What the simulation's commands share: argparse types and the generated blocks of doc/."""

@@ -5,7 +5,7 @@ mu and the bounds' ceiling and leak time constant (`dualpam_sim.tuning.space.LAW
 ``--with-gains`` also K_ff and K_P(0)) for the lowest mean RMSE over the protocol's nine
 references (paper Sec. IV) on ``--repeats`` plants of the twin (``--plant-params``, the calibrated
 one), under the hard constraint that no compound reference (ramps and holds, steps, a chirp, a
-sum of sines, each played three times) makes the loop ring (`dualpam_sim.tuning.problem`).
+sum of sines, each played three times) makes the loop ring (`dualpam_sim.tuning.objective`).
 Evaluations run in parallel on local worker processes (``--workers``) or on a Ray cluster
 (``--ray ADDRESS``), as in ``dualpam calibrate``; one progress line per generation.
 
@@ -27,7 +27,7 @@ from dualpam_sim.physics.params_file import add_plant_params_option, plant_param
 from dualpam_sim.tools.arguments import seed
 from dualpam_sim.tools.doc_blocks import add_doc_option, check_block, write_doc_block
 from dualpam_sim.tuning import outputs, space
-from dualpam_sim.tuning.problem import HELD_OUT, TuneProblem
+from dualpam_sim.tuning.objective import HELD_OUT, TuneProblem
 from dualpam_sim.tuning.search import search
 
 __all__ = ['DOC_BLOCK', 'build_problem', 'add_arguments', 'run']

@@ -16,7 +16,7 @@ import numpy as np
 import yaml
 
 from dualpam_control.evaluation.scoring import score_record
-from dualpam_sim.tuning.problem import TuneProblem
+from dualpam_sim.tuning.objective import TuneProblem
 from dualpam_sim.tuning.search import SearchResult
 
 __all__ = ['Comparison', 'compare', 'write_params_yaml', 'write_convergence', 'tables_markdown']

@@ -14,7 +14,7 @@ import cma
 import numpy as np
 
 from dualpam_sim.tuning import space
-from dualpam_sim.tuning.problem import cost
+from dualpam_sim.tuning.objective import cost
 
 __all__ = ['SearchResult', 'search']
 
