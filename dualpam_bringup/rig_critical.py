@@ -22,7 +22,6 @@ this module loads only the standard library and `fifo_priority` (a launch file i
 """
 import argparse
 import ctypes
-import ctypes.util
 import os
 import resource
 import sys
@@ -61,7 +60,7 @@ def realtime(priority: int) -> str | None:
     if soft != resource.RLIM_INFINITY and os.geteuid() != 0:
         missing.append(f'mlockall (locked-memory limit {soft // 1024} KiB, not unlimited)')
     else:
-        libc = ctypes.CDLL(ctypes.util.find_library('c'), use_errno=True)
+        libc = ctypes.CDLL(None, use_errno=True)   # libc's symbols, loaded already
         if libc.mlockall(MCL_CURRENT | MCL_FUTURE) != 0:
             missing.append(f'mlockall ({os.strerror(ctypes.get_errno())})')
     if not missing:

@@ -6,14 +6,14 @@ were (`dualpam_drivers.ros.parent_death`, `dualpam_bringup.graph.child_processes
 orphaned evaluation worker of a fit keeps a core busy (`dualpam_sim.calibration.evaluators`).
 """
 import ctypes
-import ctypes.util
 import os
 import signal
 
 __all__ = ['end_with_parent', 'sigterm_on_parent_death']
 
 _PR_SET_PDEATHSIG = 1
-_LIBC = ctypes.CDLL(ctypes.util.find_library('c'), use_errno=True)
+#: The C library, through the symbols already loaded into this process (no ldconfig run).
+_LIBC = ctypes.CDLL(None, use_errno=True)
 
 
 def sigterm_on_parent_death() -> None:

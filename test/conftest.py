@@ -147,7 +147,7 @@ def fixed_gain_limit(monkeypatch):
 
     @dataclass(frozen=True)
     class FixedGainLimit(GainLimitTerm):
-        RESIDUALS = (1.5, 0.0, 0.0, 0.25)
+        RESIDUALS = (1.5, 0.25)
 
         def residuals(self, params):
             return np.array(self.RESIDUALS)

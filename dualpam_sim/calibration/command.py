@@ -1,14 +1,16 @@
 """``dualpam calibrate``: fit the twin's physics to metric tables or to recorded runs.
 
 ``dualpam calibrate --targets FILE.csv [FILE.csv ...] [--method M ...] --out DIR`` fits the
-named plant parameters (``--params``, default the friction, stiffness and exhaust parameters
-of `dualpam_sim.calibration.parameters.DEFAULT_NAMES`; bounds from its table or ``--bounds``)
-so that the protocol's runs (paper Sec. IV, the paper's gains) reproduce the tables' MAE, RMSE,
-e_max and e_min row by row. ``dualpam calibrate --bags BAG [BAG ...] --out DIR`` fits them so
-that the recorded valve volts, played into the twin, give the recorded angle and pressures.
-``--gain-limit`` adds the residuals of the outer gain's limit to either fit
-(`dualpam_sim.calibration.gain_limit`), so that the fitted twin keeps it, and ``--trends`` the
-residuals of the hysteresis trends of paper Sec. II-B (`dualpam_sim.calibration.trends_term`).
+named plant parameters (``--params``, default the friction, stiffness and exhaust parameters of
+`dualpam_sim.calibration.parameters.DEFAULT_NAMES`; bounds from its table or ``--bounds``) so
+that the protocol's runs (paper Sec. IV, the paper's gains) reproduce the tables' MAE, RMSE,
+e_max and e_min row by row, and, for each reference that both a PID+FF and a PID+AF table name,
+the ratio of their RMSEs (``--ratio-weight``, `dualpam_sim.calibration.targets.ratio_pairs`).
+``dualpam calibrate --bags BAG [BAG ...] --out DIR`` fits them so that the recorded valve volts,
+played into the twin, give the recorded angle and pressures. ``--gain-limit`` adds the residuals
+of the outer gain's limit to either fit (`dualpam_sim.calibration.gain_limit`), so that the
+fitted twin keeps it, and ``--trends`` the residuals of the hysteresis trends of paper Sec. II-B
+(`dualpam_sim.calibration.trends_term`).
 
 The fit (`dualpam_sim.calibration.fit`): CMA-ES on the non-smooth parameters, then bounded
 least squares on the smooth ones, seeded; evaluations run in parallel on local worker
@@ -63,6 +65,8 @@ def build_problem(args: argparse.Namespace):
     base = plant_params_from_args(args)
     names = args.params or list(parameters.DEFAULT_NAMES)
     rows = parameters.check_start(base, parameters.parse_names(names), parse_bounds(args.bounds))
+    if not args.ratio_weight >= 0:
+        raise CommandError(f'--ratio-weight must be >= 0, got {args.ratio_weight:g}')
     if args.repeats < 1:
         raise CommandError('--repeats must be >= 1')
     term = GainLimitTerm(args.seed) if args.gain_limit else None
@@ -70,7 +74,7 @@ def build_problem(args: argparse.Namespace):
     if args.targets:
         targets = read_target_files(args.targets, args.method)
         return TableProblem(tuple(targets), rows, base, args.repeats, args.seed,
-                            gain_limit=term, trends=trends)
+                            gain_limit=term, trends=trends, ratio_weight=args.ratio_weight)
     if args.method:
         raise CommandError('--method applies to --targets tables, not to bags')
     if args.stride < 1 or args.skip_s < 0:
@@ -98,6 +102,10 @@ def command_line(args: argparse.Namespace) -> str:
         parts += ['--gain-limit']
     if args.trends:
         parts += ['--trends']
+    if args.targets:
+        parts += ['--ratio-weight', f'{args.ratio_weight:g}']
+    if args.global_search:
+        parts += ['--global']
     parts += ['--repeats', str(args.repeats), '--seed', str(args.seed), '--cma-evals',
               str(args.cma_evals), '--lsq-steps', str(args.lsq_steps), '--rounds',
               str(args.rounds), '--out', str(args.out)]
@@ -126,12 +134,19 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     add_plant_params_option(parser)
     parser.add_argument('--gain-limit', action='store_true',
                         help='also fit the outer gain limit: at 20 deg / 2 s and / 8 s under '
-                             'PID the RMSE lowest at K_P(0) <= 2 x 0.08 kPa/deg and the loop '
-                             'ringing at 6 x (four residuals, one gain sweep per evaluation)')
+                             'PID the loop ringing at K_P(0) = 6 x 0.08 kPa/deg (two '
+                             'residuals, one gain sweep per evaluation)')
     parser.add_argument('--trends', action='store_true',
                         help='also fit the hysteresis trends of paper Sec. II-B (one residual '
                              'per trend, zero where it holds; protocols (a) and (b) at a 16 s '
                              'cycle and (a) at 32 s per evaluation)')
+    parser.add_argument('--global', dest='global_search', action='store_true',
+                        help='CMA-ES over every fitted parameter, the smooth ones too (then '
+                             'least squares on those): for costs with many local minima')
+    parser.add_argument('--ratio-weight', type=float, default=1.0, metavar='W',
+                        help='weight of the PID+AF / PID+FF RMSE ratio residuals (each '
+                             'reference both tables name; |r| <= 1 within +-0.1 of the '
+                             "target's ratio); 0 leaves them out")
     parser.add_argument('--repeats', type=int, default=5,
                         help='repeats per target reference (tables; common random numbers)')
     parser.add_argument('--seed', type=seed, default=0, help='seed of the runs and of CMA-ES')
@@ -168,6 +183,7 @@ def _fit_and_write(args: argparse.Namespace, problem, out: Path) -> int:
         print(f'evaluations on {evaluator.workers} worker(s)'
               + (f' of the Ray cluster {args.ray}' if args.ray else ''))
         result = fit(problem, evaluator, seed=args.seed, cma_evals=args.cma_evals,
+                     global_search=args.global_search,
                      lsq_steps=args.lsq_steps, rounds=args.rounds)
     fitted = problem.params(result.best)
     extra = extra_labels(problem)

@@ -9,7 +9,9 @@ dimensions), then
 the non-smooth ones held; its Jacobian is a forward difference of `diff_step` in unit
 coordinates, all columns evaluated in parallel. The cost is the sum of squared residuals.
 Every evaluation is kept (`FitResult.history`) for the convergence plot; one progress line
-per CMA-ES generation and per least-squares step goes to `progress`.
+per CMA-ES generation and per least-squares step goes to `progress`.  With `global_search`
+the CMA-ES stage runs over every parameter, the smooth ones too (a cost with many local minima,
+such as the PID+AF / PID+FF ratio's), and least squares then polishes the smooth ones.
 """
 import time
 import warnings
@@ -161,6 +163,7 @@ def _lsq_stage(tracker: _Tracker, idx: np.ndarray, max_steps: int, diff_step: fl
 
 def fit(problem, evaluator, *, seed: int = 0, cma_evals: int = 48, lsq_steps: int = 6,
         rounds: int = 1, sigma0: float = 0.15, diff_step: float = 0.03,
+        global_search: bool = False,
         progress: Optional[Callable[[str], None]] = print) -> FitResult:
     """Fit `problem.rows` (see the module docstring); returns the start, the best and the path.
 
@@ -182,6 +185,8 @@ def fit(problem, evaluator, *, seed: int = 0, cma_evals: int = 48, lsq_steps: in
         Initial CMA-ES step, unit coordinates (- ).
     diff_step : float
         Finite-difference step of the Jacobian, unit coordinates (- ).
+    global_search : bool
+        CMA-ES over every parameter, not only the non-smooth ones.
     progress : callable, optional
         Receives one line per generation and step (None: silent).
     """
@@ -193,7 +198,8 @@ def fit(problem, evaluator, *, seed: int = 0, cma_evals: int = 48, lsq_steps: in
     start_r = tracker.evaluate('start', [x0])[0]
     tracker.say('start')
     smooth = np.array([i for i, r in enumerate(rows) if r.smooth], dtype=int)
-    rough = np.array([i for i, r in enumerate(rows) if not r.smooth], dtype=int)
+    rough = np.array([i for i, r in enumerate(rows) if global_search or not r.smooth],
+                     dtype=int)
     for _ in range(int(rounds)):
         if rough.size and cma_evals > 0:
             _cma_stage(tracker, rough, seed, cma_evals, sigma0)

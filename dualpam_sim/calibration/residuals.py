@@ -25,7 +25,13 @@ from dualpam_control.evaluation.scoring import score_record
 from dualpam_sim.calibration import parameters
 from dualpam_sim.calibration.bag_runs import RecordedRun, replay
 from dualpam_sim.calibration.gain_limit import GainLimitTerm
-from dualpam_sim.calibration.targets import BANDS, FITTED_METRICS, TargetRow
+from dualpam_sim.calibration.targets import (
+    BANDS,
+    FITTED_METRICS,
+    RATIO_BAND,
+    TargetRow,
+    ratio_pairs,
+)
 from dualpam_sim.calibration.trends_term import TrendsTerm
 from dualpam_sim.experiments.closed_loop import ControllerSettings, Job, simulate_jobs
 from dualpam_sim.experiments.paper import protocol_reference
@@ -66,10 +72,14 @@ class TableProblem:
     settings: Optional[ControllerSettings] = None
     gain_limit: Optional[GainLimitTerm] = None
     trends: Optional[TrendsTerm] = None
+    ratio_weight: float = 1.0
 
     def params(self, values: Sequence[float]) -> PlantParams:
         """The plant with the fitted parameters set to `values` (their units)."""
         return parameters.apply(self.base, self.rows, values)
+
+    def _ratio_pairs(self) -> list[tuple[int, int]]:
+        return ratio_pairs(self.targets) if self.ratio_weight > 0 else []
 
     def means(self, values: Sequence[float]) -> list[dict]:
         """Per target row, the twin's mean metrics over the repeats ({metric: deg})."""
@@ -85,9 +95,16 @@ class TableProblem:
         return [per_group[t.key] for t in self.targets]
 
     def residuals_of(self, means: Sequence[dict]) -> np.ndarray:
-        """Residuals of given means (`means` order: the target rows)."""
-        return np.array([(mean[m] / t.metrics[m] - 1.0) / BANDS[m]
-                         for t, mean in zip(self.targets, means) for m in FITTED_METRICS])
+        """Residuals of given means (`means` order: the target rows): each row's metrics,
+        then the PID+AF / PID+FF RMSE ratio of each reference that has both
+        (`targets.ratio_pairs`), times `ratio_weight` (none when it is 0)."""
+        rows = [(mean[m] / t.metrics[m] - 1.0) / BANDS[m]
+                for t, mean in zip(self.targets, means) for m in FITTED_METRICS]
+        ratios = [self.ratio_weight * (means[af]['rmse_deg'] / means[ff]['rmse_deg']
+                                       - self.targets[af].metrics['rmse_deg']
+                                       / self.targets[ff].metrics['rmse_deg']) / RATIO_BAND
+                  for ff, af in self._ratio_pairs()]
+        return np.array(rows + ratios)
 
     def residuals(self, values: Sequence[float]) -> np.ndarray:
         """Residuals at `values`, one per target row and fitted metric (row-major), then the
@@ -95,10 +112,13 @@ class TableProblem:
         return _appended(self, self.residuals_of(self.means(values)), self.params(values))
 
     def labels(self) -> list[str]:
-        """One label per residual: ``<method> <amplitude>deg/<period>s <metric>``, then the
-        extra terms'."""
+        """One label per residual: ``<method> <amplitude>deg/<period>s <metric>``, then
+        ``pid_af/pid_ff <amplitude>deg/<period>s rmse`` per ratio, then the extra terms'."""
+        ratios = [self.targets[af] for _, af in self._ratio_pairs()]
         return ([f'{t.method.value} {t.amplitude_deg:g}deg/{t.period_s:g}s {m}'
-                 for t in self.targets for m in FITTED_METRICS] + extra_labels(self))
+                 for t in self.targets for m in FITTED_METRICS]
+                + [f'pid_af/pid_ff {t.amplitude_deg:g}deg/{t.period_s:g}s rmse' for t in ratios]
+                + extra_labels(self))
 
 
 @dataclass(frozen=True)

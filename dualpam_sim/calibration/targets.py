@@ -6,6 +6,11 @@ A target CSV has the layout of the paper's tables as the project keeps them
 shown, not fitted), one row per sinusoid of the protocol (centre 30 deg, 7 periods, central 5
 scored; paper Sec. IV), errors in deg. The method (``pid``, ``pid_ff`` or ``pid_af``) comes from
 a ``method`` column or, for a file without one, from ``--method``.
+
+Where the targets hold a reference under both PID+FF and PID+AF, a fit also compares the
+ratio of their RMSEs (`ratio_pairs`): PID+AF's gain over PID+FF is the paper's main result,
+and a twin for tuning the law must reproduce it.  Its residual is ``(ours - target) /
+RATIO_BAND``, so |r| <= 1 means within +-0.1 of the paper's ratio.
 """
 import csv
 import math
@@ -16,14 +21,17 @@ from typing import Optional, Sequence
 from dualpam_control.core.compensator import Method
 from dualpam_drivers.errors import CommandError
 
-__all__ = ['FITTED_METRICS', 'BANDS', 'REQUIRED_COLUMNS', 'TargetRow', 'read_targets',
-           'read_target_files']
+__all__ = ['FITTED_METRICS', 'BANDS', 'RATIO_BAND', 'REQUIRED_COLUMNS', 'TargetRow',
+           'ratio_pairs', 'read_targets', 'read_target_files']
 
 #: The metrics a table fit compares, deg.
 FITTED_METRICS = ('mae_deg', 'rmse_deg', 'e_max_deg', 'e_min_deg')
 #: Relative band of each fitted metric: a residual is (ours / target - 1) / band, so |r| <= 1
 #: means within the band (the issue's calibration bands: +-25 % and +-35 %).
 BANDS = {'mae_deg': 0.25, 'rmse_deg': 0.25, 'e_max_deg': 0.35, 'e_min_deg': 0.35}
+#: Band of the PID+AF / PID+FF RMSE ratio, absolute (the ratio's residual is (ours -
+#: target) / RATIO_BAND).
+RATIO_BAND = 0.1
 #: Columns a target table must have.
 REQUIRED_COLUMNS = ('amplitude_deg', 'period_s') + FITTED_METRICS
 
@@ -124,3 +132,12 @@ def read_target_files(paths: Sequence['str | os.PathLike'],
             seen[row.key] = row.source
             rows.append(row)
     return rows
+
+
+def ratio_pairs(targets: Sequence[TargetRow]) -> list[tuple[int, int]]:
+    """``(i_ff, i_af)``: the indices in `targets` of the PID+FF and the PID+AF row of every
+    reference that both methods' tables name, in the PID+AF rows' order."""
+    ff = {(t.amplitude_deg, t.period_s): i for i, t in enumerate(targets)
+          if t.method is Method.PID_FF}
+    return [(ff[(t.amplitude_deg, t.period_s)], i) for i, t in enumerate(targets)
+            if t.method is Method.PID_AF and (t.amplitude_deg, t.period_s) in ff]

@@ -88,14 +88,16 @@ def tables_body(rows: Iterable[Mapping]) -> str:
     n = min((v['n'] for v in means.values()), default=0)
     intro = (f'Mean of {n} repeats per cell; each run plays 7 periods and the central 5 are '
              'scored. Cells: **PID+AF (PID, PID+FF)**, errors e = theta_d - theta in deg, '
-             'Var in deg^2. "paper PID" and "paper PID+FF" are the real actuator under PID and '
-             'PID+FF (Shen et al., IEEE RA-L 2023, Tables III and IV).')
+             'Var in deg^2. "paper PID", "paper PID+FF" and "paper PID+AF" are the real actuator '
+             'under each method (Shen et al., IEEE RA-L 2023, Tables III and IV; PID+AF on the '
+             "8 s rows only: the twin's PID+AF on the other rows is a prediction).")
     body = [report.sweep_table(means, FREQUENCY_SWEEP,
                                'Frequency sweep (amplitude 20 deg; paper Table III)'),
             report.sweep_table(means, AMPLITUDE_SWEEP,
                                'Amplitude sweep (period 8 s; paper Table IV)'),
             report.calibration_table(means, REFERENCES, 'PID'),
             report.calibration_table(means, REFERENCES, 'PID+FF'),
+            report.calibration_table(means, REFERENCES, 'PID+AF'),
             report.speed_table(means, (('amplitude, 8 s', AMPLITUDE_SWEEP),
                                        ('period, 20 deg', FREQUENCY_SWEEP)))]
     return intro + '\n\n' + '\n'.join(body)

@@ -1,15 +1,19 @@
-"""The paper's PID and PID+FF results on the real actuator, for tables and calibration targets.
+"""The paper's results on the real actuator, for tables and calibration targets: PID and PID+FF
+on every reference, PID+AF on the 8 s ones (its frequency-sweep rows are not released: the twin
+predicts them).
 
 Source: Shen, Miyazaki, Ohno, Sogabe and Kawashima, "Trajectory Tracking Control of Dual-PAM
 Soft Actuator with Hysteresis Compensator", IEEE Robotics and Automation Letters, 2023,
-DOI 10.1109/LRA.2023.3334098, Tables III and IV, PID and PID+FF columns. Errors
-e = theta_d - theta in deg, Var in deg^2; 7 periods played, the central 5 scored, mean of 5
-repeats. The same figures, as target tables for ``dualpam calibrate``, are
-``test/data/paper_pid_baseline.csv`` and ``test/data/paper_pid_ff.csv``.
+DOI 10.1109/LRA.2023.3334098, Tables III and IV, PID and PID+FF columns, and the PID+AF
+column's amplitude sweep (Table IV and the 20 deg, 8 s row). Errors e = theta_d - theta in deg,
+Var in deg^2; 7 periods played, the central 5 scored, mean of 5 repeats. The same figures, as
+target tables for ``dualpam calibrate``, are ``test/data/paper_pid_baseline.csv``,
+``test/data/paper_pid_ff.csv`` and ``test/data/paper_pid_af_8s.csv``.
 """
 from typing import Optional
 
-__all__ = ['METRICS', 'PAPER_PID', 'PAPER_PID_FF', 'PAPER_TABLES', 'paper_figures', 'paper_pid']
+__all__ = ['METRICS', 'PAPER_PID', 'PAPER_PID_AF', 'PAPER_PID_FF', 'PAPER_TABLES', 'paper_figures',
+           'paper_pid']
 
 #: Column order of each row of `PAPER_PID` and `PAPER_PID_FF`.
 METRICS = ('mae_deg', 'rmse_deg', 'e_max_deg', 'e_min_deg', 'var_deg2')
@@ -40,12 +44,23 @@ PAPER_PID_FF = {
     (20.0, 2.0): (5.4, 7.2, 16.0, -17.0, 51.0),
 }
 
+#: (amplitude deg, period s) -> (MAE, RMSE, e_max, e_min, Var) of PID+AF on the real actuator,
+#: the 8 s rows (on the rig PID+AF's RMSE is 0.61-0.71 of PID+FF's there).
+PAPER_PID_AF = {
+    (10.0, 8.0): (0.42, 0.51, 1.6, -1.7, 0.26),
+    (15.0, 8.0): (0.53, 0.66, 2.0, -2.3, 0.44),
+    (20.0, 8.0): (0.72, 0.97, 2.8, -3.1, 0.94),
+    (25.0, 8.0): (0.88, 1.2, 3.8, -4.3, 1.5),
+    (30.0, 8.0): (1.2, 1.7, 4.4, -6.1, 3.0),
+}
+
 #: Method label -> the paper's table of that method.
-PAPER_TABLES = {'PID': PAPER_PID, 'PID+FF': PAPER_PID_FF}
+PAPER_TABLES = {'PID': PAPER_PID, 'PID+FF': PAPER_PID_FF, 'PID+AF': PAPER_PID_AF}
 
 
 def paper_figures(method_label: str, amplitude_deg: float, period_s: float) -> Optional[dict]:
-    """The paper's metrics of one method (``PID`` or ``PID+FF``) and reference, or None.
+    """The paper's metrics of one method (``PID``, ``PID+FF`` or ``PID+AF``) and reference, or
+    None (PID+AF off the 8 s rows: not released).
 
     A dict keyed by `METRICS` (deg, Var in deg^2).
     """

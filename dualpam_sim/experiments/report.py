@@ -112,12 +112,14 @@ def _paper_cell(method_label: str, amplitude: float, period: float) -> str:
 
 def sweep_table(means: Mapping, references: Sequence[tuple[float, float]], title: str) -> str:
     """One Markdown table: rows `references` [(amplitude, period)], cells "AF (PID, FF)", then
-    the paper's PID and PID+FF rows."""
+    the paper's PID, PID+FF and PID+AF rows ('-' where the paper gives none), and the PID+AF /
+    PID+FF RMSE ratio, ours and the paper's."""
     heads = ' / '.join(_HEAD[m] for m in METRICS)
     lines = [f'### {title}', '',
              '| reference | ' + ' | '.join(_HEAD[m] for m in METRICS)
-             + f' | order AF<FF<PID (MAE, RMSE) | paper PID: {heads} | paper PID+FF: {heads} |',
-             '|---' * (len(METRICS) + 4) + '|']
+             + f' | order AF<FF<PID (MAE, RMSE) | paper PID: {heads} | paper PID+FF: {heads} '
+             f'| paper PID+AF: {heads} | AF/FF RMSE (paper) |',
+             '|---' * (len(METRICS) + 6) + '|']
     for amp, per in references:
         cells = []
         for m in METRICS:
@@ -127,15 +129,29 @@ def sweep_table(means: Mapping, references: Sequence[tuple[float, float]], title
         order_txt = ', '.join('-' if o is None else 'yes' if o else 'no' for o in order)
         lines.append(f'| {amp:g} deg, {per:g} s | ' + ' | '.join(cells)
                      + f' | {order_txt} | {_paper_cell("PID", amp, per)} | '
-                     + f'{_paper_cell("PID+FF", amp, per)} |')
+                     + f'{_paper_cell("PID+FF", amp, per)} | {_paper_cell("PID+AF", amp, per)} '
+                     + f'| {_ratio_cell(means, amp, per)} |')
     return '\n'.join(lines) + '\n'
+
+
+def _ratio_cell(means: Mapping, amplitude: float, period: float) -> str:
+    """PID+AF's RMSE over PID+FF's on the twin, then the paper's in brackets ('-' if none)."""
+    try:
+        ours = (means[(amplitude, period, 'PID+AF')]['rmse_deg']
+                / means[(amplitude, period, 'PID+FF')]['rmse_deg'])
+    except KeyError:
+        return '-'
+    af, ff = (paper_figures(m, amplitude, period) for m in ('PID+AF', 'PID+FF'))
+    paper = f'{af["rmse_deg"] / ff["rmse_deg"]:.2f}' if af and ff else '-'
+    return f'{ours:.2f} ({paper})'
 
 
 def calibration_table(means: Mapping, references: Sequence[tuple[float, float]],
                       method_label: str = 'PID') -> str:
     """Markdown table of one method on the twin against the paper's (ours / paper = ratio).
 
-    `method_label` is ``PID`` or ``PID+FF`` (the methods whose figures the paper gives).
+    `method_label` is ``PID``, ``PID+FF`` or ``PID+AF`` (whose figures the paper gives; PID+AF
+    on the 8 s rows only, '-' elsewhere).
     """
     lines = [f'### {method_label} on the simulated plant against the paper\'s {method_label} '
              '(ours / paper = ratio)', '',

@@ -16,12 +16,22 @@ The operator depends only on the path of displacement and pressure, never on its
 rate-independent hysteresis. Because ``F_i`` grows with pressure and contraction, the reversal
 band (the pressure change needed before the muscle moves again, the dead-zone) widens with
 bending, and differs between the two ends of a loop (asymmetry).
+
+Rate dependence (``friction_rate_n_s_per_pa_m`` = eta, N s/(Pa m); 0 by default): the
+sliding bladder adds ``eta * N * v`` against the contraction speed v (m/s), N the slip force's
+normal load (``p_ref (p/p_ref)^gamma S/S0``, Pa): rubber friction grows with the sliding speed
+(Grosch 1963; the rate-dependent slip of generalized Maxwell-slip, Al-Bender, Lampaert and
+Swevers 2005).  It vanishes at a reversal, where the speed does, so it leaves the dead-zones of
+slow loops as they are and adds an error that grows with the speed.  Both muscles slide with
+the bending (v = +-r theta'), so it is a bending damping ``r^2 eta N`` per muscle (N m s/rad,
+`rate_damping`), taken implicitly by the mechanics.
 """
 import numpy as np
 
 from dualpam_drivers.compiled import compiled
+from dualpam_sim.physics import mckibben
 
-__all__ = ['friction_force', 'normal_load_pa', 'slip_update']
+__all__ = ['friction_force', 'normal_load_pa', 'rate_damping', 'slip_update']
 
 
 @compiled
@@ -52,3 +62,14 @@ def friction_force(z: np.ndarray, stiffness: np.ndarray) -> float:
     for i in range(1, z.shape[0]):
         total = total + z[i] * stiffness[i]
     return total
+
+
+@compiled
+def rate_damping(p_gauge_pa: float, eps: float, p_ref_pa: float, gamma: float,
+                 rate_factor: float, muscle: np.ndarray) -> float:
+    """The bending damping of one muscle's rate-dependent friction, N m s/rad: its normal load
+    (`normal_load_pa` at gauge pressure `p_gauge_pa` Pa, times the contact area ratio at
+    contraction `eps`) times `rate_factor` (the run's friction factor times ``r^2 eta``,
+    N m s/(Pa rad))."""
+    return (normal_load_pa(p_gauge_pa, p_ref_pa, gamma) * mckibben.contact_area_ratio(eps, muscle)
+            * rate_factor)

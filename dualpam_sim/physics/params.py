@@ -146,6 +146,15 @@ class PlantParams:
     friction_pressure_exponent: float = 1.43
     #: Gauge pressure at which ``friction_slip_n_per_pa`` holds, Pa.
     friction_ref_pressure_pa: float = 100e3
+    #: Rate dependence of the braid friction, N s/(Pa m): a sliding force of this times the
+    #: slip force's normal load (Pa, as ``friction_slip_n_per_pa`` sees it) and the muscle's
+    #: contraction speed (m/s) opposes the motion, so the friction of the rubber bladder on the
+    #: braid grows with the sliding speed (rubber friction is velocity-strengthening at low
+    #: speeds: Grosch 1963; the rate-dependent slip of the generalized Maxwell-slip model:
+    #: Al-Bender, Lampaert and Swevers 2005); 0 = rate independent.  Plausible 0-0.05: at the
+    #: paper's fastest 8 s reference (about 3 mm/s) up to about twice the shipped elements'
+    #: total slip force (6.4e-5 N/Pa).
+    friction_rate_n_s_per_pa_m: float = 0.0
 
     # --- sensors ---------------------------------------------------------------------------------
     #: Angle sensor noise, standard deviation, deg (Bend Labs 1-axis: 0.1 deg class).
@@ -209,7 +218,8 @@ class PlantParams:
                         'line_length_m', 'line_delay_s_per_m', 'fitting_volume_m3',
                         'threshold_pressure_pa',
                         'angle_noise_deg', 'pressure_noise_pa', 'angle_sensor_latency_s',
-                        'friction_variation', 'stiffness_variation', 'creep_stiffness_nm_per_rad')
+                        'friction_variation', 'stiffness_variation', 'creep_stiffness_nm_per_rad',
+                        'friction_rate_n_s_per_pa_m')
         for name in non_negative:
             if getattr(self, name) < 0:
                 raise ValueError(f'PlantParams.{name} must be >= 0, got {getattr(self, name)!r}')

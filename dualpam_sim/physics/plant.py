@@ -103,7 +103,7 @@ _HEAD = 19
 # The plant-level numbers of `plant_constants` (`PlantConstants.c`).
 (H, PERIOD, SUBSTEPS, P_ATM, P_FLOOR, RT, POLY_N, THERMAL_TAU, CPR, LEVER, K_PLATE, K_CREEP,
  CREEP_GAIN, H_PER_J, DAMPING_DEN, DEAD_VOLUME, FRICTION_P_REF, GAMMA, LATENCY, SENSOR_RATE,
- NOISE_DEG, STEP_DEG, NOISE_KPA, N_COMMANDS, N_ELEMENTS, N_ANGLES) = range(26)
+ NOISE_DEG, STEP_DEG, NOISE_KPA, N_COMMANDS, N_ELEMENTS, N_ANGLES, FRICTION_RATE) = range(27)
 
 
 class StateLayout(NamedTuple):
@@ -157,7 +157,8 @@ def plant_constants(params: PlantParams) -> PlantConstants:
         params.friction_ref_pressure_pa, params.friction_pressure_exponent,
         params.angle_sensor_latency_s, params.angle_sensor_rate_hz, params.angle_noise_deg,
         params.angle_resolution_deg, 1e-3 * params.pressure_noise_pa, layout.n_commands,
-        layout.n_elements, layout.n_angles])
+        layout.n_elements, layout.n_angles,
+        params.lever_arm_m ** 2 * params.friction_rate_n_s_per_pa_m])
     knots_v, knots_f = valve.flow_curve_knots(params)
     return PlantConstants(
         c, valve.valve_constants(params), knots_v, knots_f,
@@ -215,6 +216,7 @@ def plant_step(row: np.ndarray, k: PlantConstants, ao_a: float, ao_b: float,
     eps = c[CPR] * theta
     mdot_a = mdot_b = pull_a = pull_b = 0.0
     for sub in range(n_sub):
+        rate_damping = 0.0                        # the rate-dependent friction, N m s/rad
         for side in range(2):
             # the valve (play, spool, flow) with the pressure at the sub-step's start
             delayed = 0.0
@@ -231,13 +233,18 @@ def plant_step(row: np.ndarray, k: PlantConstants, ao_a: float, ao_b: float,
             z = row[el + side * n_el:el + (side + 1) * n_el]
             pull = (mckibben.force_n(p - p_atm, eps if side == 0 else -eps, mc)
                     - hysteresis.friction_force(z, k.stiffness))
+            if c[FRICTION_RATE] > 0.0:
+                rate_damping = rate_damping + hysteresis.rate_damping(
+                    p - p_atm, eps if side == 0 else -eps, c[FRICTION_P_REF], c[GAMMA],
+                    row[F_SCALE] * c[FRICTION_RATE], mc)
             if side == 0:
                 mdot_a, pull_a = mdot, pull
             else:
                 mdot_b, pull_b = mdot, pull
         # the bending: semi-implicit Euler, then the viscoelastic branch
         omega = mechanics.omega_update(theta, omega, pull_a, pull_b, creep, c[LEVER],
-                                       k_plate, c[K_CREEP], c[H_PER_J], c[DAMPING_DEN])
+                                       k_plate, c[K_CREEP], c[H_PER_J],
+                                       c[DAMPING_DEN] + c[H_PER_J] * rate_damping)
         theta_new = theta + h * omega
         creep = creep + (theta_new - creep) * c[CREEP_GAIN]
         eps_new = c[CPR] * theta_new

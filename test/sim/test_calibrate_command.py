@@ -11,7 +11,7 @@ from dualpam_control.core.compensator import Method
 from dualpam_drivers.bags.writer import BagWriter
 from dualpam_sim.calibration import parameters
 from dualpam_sim.calibration.residuals import TableProblem
-from dualpam_sim.calibration.targets import TargetRow, read_target_files
+from dualpam_sim.calibration.targets import TargetRow, ratio_pairs, read_target_files
 from dualpam_sim.physics.params import PlantParams
 from dualpam_sim.physics.params_file import load_plant_params
 
@@ -50,6 +50,9 @@ def test_bad_input_fails_with_one_line_and_exit_2(tmp_path, capsys):
         capsys)
     assert 'NAME=LOWER:UPPER' in fails(
         ['calibrate', '--targets', str(good), '--method', 'pid', '--bounds', 'x=1', *out], capsys)
+    assert '--ratio-weight must be >= 0, got -1' in fails(
+        ['calibrate', '--targets', str(good), '--method', 'pid', '--ratio-weight', '-1', *out],
+        capsys)
     bad_number = tmp_path / 'nan.csv'
     bad_number.write_text(','.join(COLUMNS) + '\n20,2,abc,12,24,-22\n')
     assert 'nan.csv:2: malformed number' in fails(
@@ -87,6 +90,30 @@ def test_residuals_are_relative_errors_over_the_bands():
     assert r == pytest.approx([(1 / 1.1 - 1) / 0.25, 0.0, 0.0, 0.0])
     assert problem.labels() == [f'pid 20deg/2s {m}' for m in
                                 ('mae_deg', 'rmse_deg', 'e_max_deg', 'e_min_deg')]
+
+
+def test_the_af_ff_ratio_is_compared_for_every_reference_both_methods_name():
+    """Targets 20 deg / 8 s under PID+FF (RMSE 1.5) and PID+AF (0.97), and PID+AF alone at
+    10 deg / 8 s: one ratio residual, (0.6 / 1.2 - 0.97 / 1.5) / 0.1 = -1.4667 for a twin
+    with RMSE 1.2 and 0.6 deg; labelled after the row metrics."""
+    metrics = dict.fromkeys(('mae_deg', 'rmse_deg', 'e_max_deg', 'e_min_deg'), 1.0)
+    targets = (TargetRow('ff', 20.0, 8.0, Method.PID_FF, {**metrics, 'rmse_deg': 1.5}),
+               TargetRow('af', 10.0, 8.0, Method.PID_AF, metrics),
+               TargetRow('af', 20.0, 8.0, Method.PID_AF, {**metrics, 'rmse_deg': 0.97}))
+    assert ratio_pairs(targets) == [(0, 2)]
+    problem = TableProblem(targets, parameters.parse_names(['plate_stiffness_nm_per_rad']),
+                           PlantParams(), 1)
+    means = [{**metrics, 'rmse_deg': 1.2}, metrics, {**metrics, 'rmse_deg': 0.6}]
+    r = problem.residuals_of(means)
+    assert len(r) == 3 * 4 + 1
+    assert r[-1] == pytest.approx((0.6 / 1.2 - 0.97 / 1.5) / 0.1)
+    assert r[1] == pytest.approx((1.2 / 1.5 - 1) / 0.25)
+    assert problem.labels()[-1] == 'pid_af/pid_ff 20deg/8s rmse'
+    # --ratio-weight scales it, and 0 leaves it out (residuals and labels)
+    doubled = replace(problem, ratio_weight=2.0).residuals_of(means)
+    assert doubled[-1] == pytest.approx(2 * r[-1]) and list(doubled[:-1]) == list(r[:-1])
+    off = replace(problem, ratio_weight=0.0)
+    assert len(off.residuals_of(means)) == 12 and len(off.labels()) == 12
 
 
 def test_a_table_fit_recovers_the_stiffness_that_made_the_table(tmp_path, capsys):

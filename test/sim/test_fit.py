@@ -73,3 +73,15 @@ def test_a_single_non_smooth_parameter_is_searched_within_its_bounds():
         result = fit(Line(), evaluator, cma_evals=30, lsq_steps=0, progress=None)
     assert result.best[0] == pytest.approx(1.5e-5, abs=3e-7)
     assert all(one_row[0].lower <= e.values[0] <= one_row[0].upper for e in result.history)
+
+
+def test_a_global_search_moves_the_smooth_parameter_in_the_cma_stage():
+    """With `global_search` the CMA-ES stage varies the stiffness too (it is held without);
+    least squares still follows."""
+    for global_search in (False, True):
+        with LocalEvaluator(Bowl(), 1) as evaluator:
+            result = fit(Bowl(), evaluator, seed=5, cma_evals=20, lsq_steps=2, progress=None,
+                         global_search=global_search)
+        cma_stiffness = {e.values[0] for e in result.history if e.stage == 'cma'}
+        assert (len(cma_stiffness) > 1) == global_search, cma_stiffness
+        assert 'least_squares' in [e.stage for e in result.history]

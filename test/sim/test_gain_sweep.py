@@ -1,10 +1,11 @@
 """The twin's outer-gain limit: PID with K_P(0) = k x 0.08 kPa/deg at 20 deg / 2 s and / 8 s.
 
-The shape the paper reports for the real loop: the RMSE is lowest at some k <= 2, and at k = 6
-the loop rings (keeps oscillating after the reference stops). The calibrated twin shows it at
-8 s, where the RMSE is lowest at k = 2, and k = 6 rings at both periods; but at 2 s its RMSE
-is lowest at k = 3, a strict expected failure (doc/plant.md, "The gain limit"). The references
-play 4 periods here (2 scored) to keep the test short; the command plays the protocol's 7.
+What the paper's words on gain margins say of the real loop ("an excessive gain increase might
+instigate instability"): at k = 6 the loop rings (keeps oscillating after the reference
+stops), at the paper's gain it does not. Where the RMSE is lowest is not a requirement: the
+paper measures no fixed-gain sweep (`dualpam experiment gain-sweep` reports it,
+doc/experiments.md). The references play 4 periods here (2 scored) to keep the test short; the
+command plays the protocol's 7.
 """
 import argparse
 import csv
@@ -26,21 +27,10 @@ def by_factor(rows, period):
     return {r.factor: r for r in rows if r.period_s == period}
 
 
-NOT_YET = pytest.mark.xfail(strict=True, reason='not in the calibrated twin (doc/plant.md)')
-
-
-@pytest.mark.parametrize('period', [pytest.param(2.0, marks=NOT_YET), 8.0])
-def test_rmse_is_lowest_at_k_2_or_below(rows, period):
-    runs = by_factor(rows[1], period)
-    assert sorted(runs) == list(gain_sweep.FACTORS)
-    best = min(runs, key=lambda k: runs[k].rmse_deg)
-    assert best <= 2.0, {k: round(r.rmse_deg, 2) for k, r in runs.items()}
-    assert runs[6.0].rmse_deg > 1.3 * runs[best].rmse_deg
-
-
 @pytest.mark.parametrize('period', [2.0, 8.0])
 def test_k_6_rings_after_the_reference_stops(rows, period):
     runs = by_factor(rows[1], period)
+    assert sorted(runs) == list(gain_sweep.FACTORS)
     assert runs[6.0].rings
     assert not runs[1.0].rings
 

@@ -89,6 +89,9 @@ def test_pressure_loop_matches_the_golden_trace(scenario):
 
 
 PLANT, PLANT_META = _load('plant')
+#: PlantParams fields added after the golden outputs were recorded (at their defaults they
+#: leave the step as it was; their own tests: test/sim/test_plant_components.py).
+ADDED_SINCE = {'friction_rate_n_s_per_pa_m'}
 
 
 @pytest.mark.parametrize('scenario', ['default', 'moved'])
@@ -96,7 +99,7 @@ def test_plant_matches_the_golden_trace(scenario):
     changes = {k: tuple(v) if isinstance(v, list) else v
                for k, v in PLANT_META[scenario]['params'].items()}
     if scenario == 'moved':                              # every field off its default
-        assert set(changes) == {f.name for f in dataclasses.fields(PlantParams)}
+        assert set(changes) | ADDED_SINCE == {f.name for f in dataclasses.fields(PlantParams)}
     plant = Plant(dataclasses.replace(PlantParams(), **changes), n=2,
                   seed=tuple(PLANT_META['seed']))
     ai, states = [plant.reset().reshape(-1)], []

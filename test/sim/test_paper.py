@@ -56,7 +56,7 @@ def _rows():
     return rows
 
 
-def test_tables_use_the_paper_layout_with_means_and_the_papers_pid_and_pid_ff(tmp_path):
+def test_tables_use_the_paper_layout_with_means_and_the_papers_figures(tmp_path):
     text = experiment_paper.tables_markdown(_rows())
     # 20 deg, 4 s: base mean = amp/per = 5 -> AF 5.00, PID 15.0, FF 10.0.
     row = next(line for line in text.splitlines() if line.startswith('| 20 deg, 4 s |'))
@@ -66,9 +66,16 @@ def test_tables_use_the_paper_layout_with_means_and_the_papers_pid_and_pid_ff(tm
     assert cells[6] == 'yes, yes'                               # AF < FF < PID
     assert cells[7] == '4.60 / 5.40 / 11.0 / -13.0 / 30.0'      # the paper's PID row
     assert cells[8] == '1.90 / 2.70 / 7.40 / -9.40 / 7.60'      # the paper's PID+FF row
+    assert cells[9] == '-'                                      # PID+AF: not released at 4 s
+    assert cells[10] == '0.50 (-)'                              # AF/FF RMSE: 6.00 / 12.0
+    row = next(line for line in text.splitlines() if line.startswith('| 20 deg, 8 s |'))
+    cells = [c.strip() for c in row.strip('|').split('|')]
+    assert cells[9] == '0.72 / 0.97 / 2.80 / -3.10 / 0.94'      # the paper's PID+AF row
+    assert cells[10] == '0.50 (0.65)'                           # 0.97 / 1.5 on the rig
     assert 'Frequency sweep' in text and 'Amplitude sweep' in text
-    # The 20 deg, 8 s reference appears in both sweeps and in the PID and PID+FF comparisons.
-    assert sum(line.startswith('| 20 deg, 8 s |') for line in text.splitlines()) == 4
+    # The 20 deg, 8 s reference appears in both sweeps and in the PID, PID+FF and PID+AF
+    # comparisons.
+    assert sum(line.startswith('| 20 deg, 8 s |') for line in text.splitlines()) == 5
     ff = text[text.index('### PID+FF on the simulated plant'):]
     row = next(line for line in ff.splitlines() if line.startswith('| 20 deg, 4 s |'))
     assert row.split('|')[2].strip() == '10.0 / 1.90 = 5.26'    # ours / paper = ratio

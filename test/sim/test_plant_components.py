@@ -225,6 +225,43 @@ def test_maxwell_slip_sticks_then_slides_and_is_rate_independent():
     assert_allclose(z_fine, z_coarse, atol=1e-15)
 
 
+def test_rate_dependent_friction_is_a_bending_damping_of_the_normal_load():
+    """At rest geometry (S/S0 = 1) and 300 kPa gauge with gamma = 1.43 about 100 kPa, the normal
+    load is 100e3 * 3^1.43 Pa; the damping is that times the factor; nothing when vented."""
+    factor = 0.5 * P.lever_arm_m ** 2 * 0.02               # friction factor x r^2 x eta
+    expected = 100e3 * 3.0 ** 1.43 * factor
+    assert hysteresis.rate_damping(300e3, 0.0, 100e3, 1.43, factor, MC) == pytest.approx(
+        expected, rel=1e-12)
+    assert hysteresis.rate_damping(-5e3, 0.0, 100e3, 1.43, factor, MC) == 0.0
+
+
+def test_the_plant_takes_the_rate_term_as_implicit_bending_damping():
+    """One sample from a bending state (0.5 rad/s, A at 300 kPa and B at 150 kPa gauge): with
+    eta the new bending rate is the one without it times den / (den + h/J c_f), c_f = r^2 eta
+    (N_A S_A + N_B S_B) x the run's friction factor (implicit, so stable at any eta); every
+    other part of the step is the same."""
+    from dualpam_sim.physics import plant as pl
+
+    eta = 0.03
+    rates = []
+    for params in (P, replace(P, friction_rate_n_s_per_pa_m=eta)):
+        k = pl.plant_constants(params)
+        row = pl.vented_rows(params, 1)[0]
+        row[pl.THETA], row[pl.OMEGA] = math.radians(10.0), 0.5
+        row[pl.PRESSURE], row[pl.PRESSURE + 1] = P.p_atm_pa + 300e3, P.p_atm_pa + 150e3
+        pl.plant_step(row, k, 5.0, 5.0, np.zeros(3), np.zeros(3))
+        rates.append(row[pl.OMEGA])
+    k = pl.plant_constants(P)
+    eps = P.lever_arm_m / P.muscle_length_m * math.radians(10.0)
+    loads = [100e3 * (p / 100e3) ** P.friction_pressure_exponent
+             * mckibben.contact_area_ratio(e, MC) for p, e in ((300e3, eps), (150e3, -eps))]
+    scale = pl.vented_rows(P, 1)[0][pl.F_SCALE]
+    c_f = P.lever_arm_m ** 2 * eta * sum(loads) * scale
+    den = k.c[pl.DAMPING_DEN]
+    assert rates[1] == pytest.approx(rates[0] * den / (den + k.c[pl.H_PER_J] * c_f), rel=1e-12)
+    assert rates[1] < rates[0]
+
+
 def bits(x):
     return np.float64(x).tobytes()
 
