@@ -44,6 +44,7 @@ data_files = [
     ('share/ament_index/resource_index/packages', ['resource/' + PACKAGE]),
     ('share/' + PACKAGE, ['package.xml']),
     ('share/' + PACKAGE + '/config', sorted(glob('config/*.yaml'))),
+    ('share/' + PACKAGE + '/config/foxglove', sorted(glob('config/foxglove/*.json'))),
     ('share/' + PACKAGE + '/launch', sorted(glob('launch/*'))),
 ]
 if any(cmd in sys.argv for cmd in ('bdist_wheel', 'editable_wheel')):
@@ -56,7 +57,8 @@ setup(
     # the C source of the fake libcaio that the rig emulator compiles (tests, bench rig)
     package_data={'dualpam_sim.rig_emulator': ['*.c']},
     data_files=data_files,
-    install_requires=['setuptools', 'numpy', 'numba', 'pyyaml', 'mcap', 'zstandard', 'matplotlib'],
+    install_requires=['setuptools', 'numpy', 'numba', 'pyyaml', 'mcap', 'zstandard', 'matplotlib',
+                      'foxglove-sdk'],
     zip_safe=True,
     maintainer='dualpam developers',
     maintainer_email='dualpam@example.org',

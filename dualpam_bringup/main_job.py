@@ -34,6 +34,7 @@ from typing import Sequence
 
 from dualpam_bringup.graph.child_processes import spawn, stop_processes
 from dualpam_bringup.graph.run_end import EXIT_FAULT, RunEnd, exit_description, stopped_by
+from dualpam_bringup.live_view import add_foxglove_option, check_foxglove, live_view
 from dualpam_bringup.params_check import check_graph_parameters
 from dualpam_bringup.sim_bringup import (
     GraphOptions,
@@ -136,7 +137,8 @@ def check_figure(figure: str) -> Path | None:
 def main_job(out: Path, method: str = Method.PID_AF.value, seed: int = 0,
              params_files: Sequence[str] = (), one_process: bool = True,
              timeout_s: float = 0.0, plant_params_file: str = '', namespace: str = '/',
-             verbose: bool = False, figure: str = '') -> int:
+             verbose: bool = False, figure: str = '',
+             foxglove: tuple[str, int] | None = None) -> int:
     """Run, record and score one simulated closed-loop run; returns the exit code.
 
     Parameters
@@ -163,6 +165,8 @@ def main_job(out: Path, method: str = Method.PID_AF.value, seed: int = 0,
         The nodes log to the console too (they always log to ``out/log``).
     figure : str
         A ``.png`` path that also gets the tracking plot ('': none).
+    foxglove : (str, int), optional
+        Host and port of the Foxglove live view (`dualpam_bringup.live_view`; None: none).
 
     Returns 0 when the run finished and was scored; 130 or 143 when SIGINT or SIGTERM stopped
     it, 1 when a fault did (a node or the recorder died, the time limit): the bag then holds
@@ -171,6 +175,7 @@ def main_job(out: Path, method: str = Method.PID_AF.value, seed: int = 0,
     """
     stop = stop_request()            # Ctrl-C from here on is a stop request, never a traceback
     check_timeout(timeout_s)
+    check_foxglove(foxglove)
     figure_path = check_figure(figure)
     out = check_output_dir(out)
     bag, score_dir = out / 'bag', out / 'score'
@@ -183,7 +188,8 @@ def main_job(out: Path, method: str = Method.PID_AF.value, seed: int = 0,
                            log_dir=str(out / 'log'), console_logs=verbose)
     duration_s = reference_duration_s(check_graph_parameters(options, prog=PROG)['reference'])
     options = replace(options, duration_s=duration_s)
-    with claim(namespace):
+    with claim(namespace), live_view(foxglove, namespace, options.log_args(),
+                                     options.log_env()):
         out.mkdir(parents=True, exist_ok=True)
         recorder = spawn(recorder_command(bag, namespace, options.log_args()),
                          env={**os.environ, **options.log_env()})
@@ -247,6 +253,7 @@ def add_arguments(parser) -> None:
                              'DIR/log)')
     add_namespace_option(parser)
     add_plant_params_option(parser)
+    add_foxglove_option(parser)
 
 
 def run(args) -> int:
@@ -255,4 +262,4 @@ def run(args) -> int:
         'out', datetime.now(timezone.utc).strftime('run-%Y%m%d-%H%M%S')))
     return main_job(out, args.method, args.seed, args.params_file, args.processes == 'one',
                     args.timeout, plant_params_file(args), args.namespace, args.verbose,
-                    args.figure)
+                    args.figure, args.foxglove)

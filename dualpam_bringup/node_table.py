@@ -22,6 +22,7 @@ NODES = {
     'pressure_loop': ('dualpam_control.nodes.pressure_loop', 'PressureLoopNode'),
     'recorder': ('dualpam_drivers.nodes.recorder', 'RecorderNode'),
     'player': ('dualpam_drivers.nodes.player', 'PlayerNode'),
+    'foxglove_bridge': ('dualpam_drivers.nodes.foxglove_bridge', 'FoxgloveBridgeNode'),
 }
 
 #: Commands for people: name -> entry point.

@@ -38,6 +38,7 @@ from typing import Optional
 from dualpam_bringup import rig_critical
 from dualpam_bringup.graph.fifo_priority import rt_priority
 from dualpam_bringup.graph.run_end import RunEnd, finished, with_exit_codes
+from dualpam_bringup.live_view import add_foxglove_option, check_foxglove, live_view
 from dualpam_bringup.node_table import GRAPH, graph_name
 from dualpam_bringup.params_check import check_graph_parameters
 from dualpam_bringup.sim_bringup import (
@@ -139,6 +140,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help='wall-clock limit, s: stop (the driver first) and exit 1 if the '
                              'run has not ended by then; 0: none')
     add_namespace_option(parser)
+    add_foxglove_option(parser)
 
 
 def _ending(stop: StopRequest, needs: Mapping, duration_s: float,
@@ -185,6 +187,7 @@ def run_rig(options: GraphOptions, rt_priority: int = rig_critical.DEFAULT_RT_PR
 def run(args: argparse.Namespace) -> int:
     """``dualpam rig``: check the rig file, start the graph, supervise, stop vent-first."""
     discovery = localhost_unless_chosen()    # before any participant exists, children too
+    check_foxglove(args.foxglove)
     rig_file = args.config
     cfg = load_rig_file(rig_file)        # one line and exit 2 before anything starts
     Caio(cfg.library)                    # the library loads (the boards open in the driver)
@@ -201,5 +204,6 @@ def run(args: argparse.Namespace) -> int:
               f'starts disarmed: ros2 service call {arm} std_srvs/srv/Trigger', flush=True)
         print(f'{PROG}: ROS_DOMAIN_ID {domain_id()}, namespace {options.namespace}, '
               f'{discovery}', flush=True)
-        end = run_rig(options, args.rt_priority, bag, args.duration, args.timeout)
+        with live_view(args.foxglove, options.namespace):
+            end = run_rig(options, args.rt_priority, bag, args.duration, args.timeout)
     return report_end(PROG, end)

@@ -42,6 +42,7 @@ from dualpam_bringup.graph.run_end import (
     stopped_by,
     with_exit_codes,
 )
+from dualpam_bringup.live_view import add_foxglove_option, check_foxglove, live_view
 from dualpam_bringup.node_table import CRITICAL, GRAPH, NODES, graph_name
 from dualpam_bringup.params_check import check_graph_parameters, given_values
 from dualpam_control.core.compensator import Method
@@ -416,6 +417,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                              '1 if the run has not ended by then; 0: none')
     add_namespace_option(parser)
     add_plant_params_option(parser)
+    add_foxglove_option(parser)
 
 
 def add_processes_option(parser: argparse.ArgumentParser, default: str) -> None:
@@ -598,9 +600,11 @@ def run_processes(options: GraphOptions) -> int:
 def run(args: argparse.Namespace) -> int:
     """``dualpam sim``."""
     stop_request()                   # Ctrl-C from here on is a stop request, never a traceback
+    check_foxglove(args.foxglove)
     options = options_from_args(args)
     check_graph_parameters(options)
-    with claim(options.namespace):
+    with claim(options.namespace), live_view(args.foxglove, options.namespace,
+                                             options.log_args(), options.log_env()):
         end = run_graph(options, one_process=args.processes == 'one', respawn=args.respawn,
                         timeout_s=args.timeout)
     return report_end('dualpam sim', end)

@@ -35,10 +35,10 @@ from dualpam_drivers.ros.bag_messages import message_class
 from dualpam_drivers.ros.bag_qos import qos_to_dict, subscription_profile
 from dualpam_drivers.topics import PARAMETER_EVENTS
 
-__all__ = ['Recorder']
+__all__ = ['NeverDispatched', 'Recorder']
 
 
-class _NeverDispatched(CallbackGroup):
+class NeverDispatched(CallbackGroup):
     """A callback group rclpy's wait-set executors never run: the recorder's loop takes these
     messages itself.  (An EventsExecutor ignores callback groups; should the node be added to
     one anyway, the callback still records the message, stamped on dispatch.)"""
@@ -99,7 +99,7 @@ class Recorder:
         self.options = options
         self.selection = TopicSelection.of(options, node.get_namespace())
         self._clock = clock
-        self._group = _NeverDispatched()
+        self._group = NeverDispatched()
         self._captures = {}
         self._skipped = set()
         self.writer = BagWriter(

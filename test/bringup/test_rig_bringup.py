@@ -13,13 +13,16 @@ safe_v), then sends SIGINT and checks, from the fake board's own record and the 
   still running: the driver's process was stopped first;
 - the recorder closed a bag.
 
-Also: the critical process's real-time request, without the rights to it, is one warning line.
+Also: with ``--foxglove`` the live view serves the driver's arming state, latched (a client
+that subscribes late still gets ``disarmed``) and as it changes (``armed``); the critical
+process's real-time request, without the rights to it, is one warning line.
 Waits are bounds with wide margins, never timings.
 """
 import math
 import os
 import resource
 import signal
+import socket
 import subprocess
 import time
 
@@ -27,6 +30,7 @@ import psutil
 import pytest
 import rclpy
 import yaml
+from rosbags.typesys import Stores, get_typestore
 from sensor_msgs.msg import FluidPressure
 from std_srvs.srv import Trigger
 
@@ -35,9 +39,11 @@ from dualpam_drivers.daq.rig_config import load_rig_file
 from dualpam_drivers.ros import wire
 from dualpam_drivers.ros.runtime import make_executor
 from dualpam_drivers.ros.teardown import destroy_nodes
+from dualpam_drivers.topics import DRIVER_ARMING_STATE
 from dualpam_sim.rig_emulator.emulator import RigEmulator
 
 from helpers import BIN, ROOT
+from helpers.foxglove_client import Client, connect_to
 
 AO = 'AIO001'
 
@@ -175,6 +181,47 @@ def test_dualpam_rig_runs_armed_and_stops_vent_first(board, context, tmp_path):
     assert gone and all(dev.ao_write_ns < t for t in gone.values())
     assert 'driver stopping: both PAMs vented' in err
     assert (bag / 'metadata.yaml').is_file()
+
+
+@pytest.mark.slow
+def test_the_live_view_serves_the_rigs_arming_state(board, context, tmp_path):
+    cfg_path = rig_file(board, tmp_path / 'rig.yaml')
+    emulator = RigEmulator(board, load_rig_file(cfg_path))
+    emulator.start()
+    with socket.socket() as s:
+        s.bind(('127.0.0.1', 0))
+        port = s.getsockname()[1]
+    log = tmp_path / 'rig.log'
+    with open(log, 'w') as out:
+        proc = subprocess.Popen([str(BIN / 'dualpam'), 'rig', '--config', str(cfg_path),
+                                 '--no-record', '--rt-priority', '0', '--timeout', '120',
+                                 '--foxglove', str(port)],
+                                stdout=out, stderr=subprocess.STDOUT,
+                                env=dict(os.environ, **board.env))
+    typestore = get_typestore(Stores.ROS2_JAZZY)
+    try:
+        with connect_to(port) as ws:
+            client = Client(ws)
+            client.wait_for(lambda: DRIVER_ARMING_STATE in client.channels, 60.0)
+            channel = client.channels[DRIVER_ARMING_STATE]
+            assert (channel['encoding'], channel['schemaName']) == ('cdr', 'std_msgs/msg/String')
+            client.pump(2.0)                 # long after the state was published
+            sub = client.subscribe([DRIVER_ARMING_STATE])[DRIVER_ARMING_STATE]
+
+            def states():
+                return [typestore.deserialize_cdr(raw, 'std_msgs/msg/String').data
+                        for _, raw in client.data[sub]]
+            client.wait_for(lambda: states(), 10.0)
+            assert states()[0] == 'disarmed'
+            assert arm(context).success
+            client.wait_for(lambda: 'armed' in states(), 10.0)
+        proc.send_signal(signal.SIGINT)
+        proc.wait(timeout=60)
+    finally:
+        emulator.stop()
+        if proc.poll() is None:
+            proc.kill()
+    assert proc.returncode == 130, log.read_text()[-3000:]
 
 
 def test_the_real_time_request_without_rights_is_one_warning_line(monkeypatch):

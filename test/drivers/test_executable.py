@@ -98,7 +98,8 @@ def bag(tmp_path_factory):
 def _argv(exe, bag, out_dir):
     args = {'plant': PLANT_ALONE + ['-p', 'lockstep:=true'],
             'recorder': ['-p', f'output:={out_dir / "recorded"}', '-p', f'topics:={PLAYED}'],
-            'player': ['-p', f'bag:={bag}', '-p', 'loop:=true', '-p', 'delay_s:=0.0']}
+            'player': ['-p', f'bag:={bag}', '-p', 'loop:=true', '-p', 'delay_s:=0.0'],
+            'foxglove_bridge': ['-p', 'port:=0']}
     return [str(BIN / exe), '--ros-args', *args.get(exe, ['-p', 'lockstep:=true'])]
 
 

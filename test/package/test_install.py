@@ -38,6 +38,8 @@ def test_package_is_in_the_ament_index(venv_prefix):
     assert (share / 'package.xml').read_text() == (ROOT / 'package.xml').read_text()
     for cfg in (ROOT / 'config').glob('*.yaml'):
         assert (share / 'config' / cfg.name).is_file()
+    layout = ROOT / 'config' / 'foxglove' / 'dualpam.json'
+    assert (share / 'config' / 'foxglove' / layout.name).read_text() == layout.read_text()
 
 
 @pytest.mark.parametrize('exe', sorted(NODES))

@@ -254,6 +254,7 @@ def _tables():
     from dualpam_control.core import position_loop_config, pressure_loop_config, reference_config
     from dualpam_drivers.bags.record_options import RECORD_PARAMS, RecordOptions
     from dualpam_drivers.daq import driver_config
+    from dualpam_drivers.foxglove_view import BRIDGE_PARAMS, BridgeOptions
     from dualpam_drivers.nodes.player import PLAY_PARAMS, PlayOptions
     from dualpam_sim.physics import plant_config
     return [
@@ -266,6 +267,7 @@ def _tables():
         ('plant', plant_config.SPECS, plant_config.PlantConfig.from_values, {}),
         ('recorder', RECORD_PARAMS, RecordOptions.from_parameters, {}),
         ('player', PLAY_PARAMS, PlayOptions.from_parameters, {'bag': 'run.mcap'}),
+        ('foxglove_bridge', BRIDGE_PARAMS, BridgeOptions.from_parameters, {}),
     ]
 
 
