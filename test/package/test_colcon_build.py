@@ -49,8 +49,8 @@ def test_the_share_and_the_ament_index_are_installed(install):
     share = install / 'share' / 'dualpam'
     assert (share / 'package.xml').read_text() == (ROOT / 'package.xml').read_text()
     for folder in ('config', 'launch'):
-        for path in (ROOT / folder).iterdir():
-            assert (share / folder / path.name).is_file(), path
+        for path in (p for p in (ROOT / folder).rglob('*') if p.is_file()):
+            assert (share / path.relative_to(ROOT)).is_file(), path
     assert (install / 'share' / 'ament_index' / 'resource_index' / 'packages' / 'dualpam').is_file()
 
 
