@@ -315,11 +315,13 @@ def test_with_respawn_a_dead_node_is_restarted_in_place(name, module, ns, probe,
 
 @pytest.mark.slow
 def test_the_wall_clock_limit_stops_the_graph_after_the_driver_vented(probe, tmp_path):
-    sim, rec = start_sim(tmp_path, probe, '--timeout', '12')
+    # the limit counts from the command's start: seven node processes take up to about 10 s
+    # to come up on 2 busy cores, and the recorder must see powered valves before the end
+    sim, rec = start_sim(tmp_path, probe, '--timeout', '20')
     code, err, ao, logs = finish(probe, sim, rec)
     assert code == 1, err[-3000:]
     assert_one_clean_line(err, 'dualpam sim: error: the run did not end within its limit of '
-                               '12 s')
+                               '20 s')
     assert_vented_last(probe.ao, 'published')
     assert_vented_last(ao, 'recorded')
     assert 'daq_driver: driver stopping: both PAMs vented' in logs
