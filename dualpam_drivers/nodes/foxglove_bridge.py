@@ -53,7 +53,7 @@ from dualpam_drivers.foxglove_view import (
 )
 from dualpam_drivers.ros.bag_messages import message_class
 from dualpam_drivers.ros.bag_qos import qos_to_dict, subscription_profile
-from dualpam_drivers.ros.bag_recorder import NeverDispatched
+from dualpam_drivers.ros.bag_recorder import NeverDispatched, take_waiting
 from dualpam_drivers.ros.params import ValidatedParameters
 from dualpam_drivers.ros.runtime import run_self_looping_node
 from dualpam_drivers.topics import PARAMETER_EVENTS, in_graph
@@ -311,17 +311,14 @@ class FoxgloveBridgeNode(Node):
         for forward in self._forwards.values():
             if forward is None or forward.subscription is None:
                 continue
-            handle, msg_type = forward.subscription.handle, forward.msg_type
-            with handle:
-                while (taken := handle.take_message(msg_type, True)) is not None:
-                    data, info = taken
-                    log_time = info.get('received_timestamp') or time.time_ns()
-                    forward.channel.log(data, log_time=log_time)
-                    if forward.last is not None:
-                        forward.last = (data, log_time)
-                    if forward.slot is not None:
-                        self._track(forward.slot, data)
-                    n += 1
+            for data, info in take_waiting(forward.subscription, forward.msg_type):
+                log_time = info.get('received_timestamp') or time.time_ns()
+                forward.channel.log(data, log_time=log_time)
+                if forward.last is not None:
+                    forward.last = (data, log_time)
+                if forward.slot is not None:
+                    self._track(forward.slot, data)
+                n += 1
         return n
 
     def _track(self, slot: int, data: bytes) -> None:

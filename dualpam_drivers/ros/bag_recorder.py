@@ -35,7 +35,7 @@ from dualpam_drivers.ros.bag_messages import message_class
 from dualpam_drivers.ros.bag_qos import qos_to_dict, subscription_profile
 from dualpam_drivers.topics import PARAMETER_EVENTS
 
-__all__ = ['NeverDispatched', 'Recorder']
+__all__ = ['NeverDispatched', 'Recorder', 'take_waiting']
 
 
 class NeverDispatched(CallbackGroup):
@@ -48,6 +48,16 @@ class NeverDispatched(CallbackGroup):
 
     def beginning_execution(self, entity: object) -> bool:
         return False
+
+
+def take_waiting(subscription, msg_type: type):
+    """Every message waiting on the raw `subscription` (of `msg_type`), oldest first, as
+    ``(serialized bytes, message info)``, taken under the subscription's handle."""
+    handle = subscription.handle
+    with handle:
+        take = handle.take_message
+        while (taken := take(msg_type, True)) is not None:
+            yield taken
 
     def ending_execution(self, entity: object) -> None:
         pass
@@ -166,24 +176,16 @@ class Recorder:
         write = self.writer.write
         total = 0
         for capture in self._captures.values():
-            handle = capture.subscription.handle
-            msg_type = capture.msg_type
             channel_id = capture.channel_id
             keep = capture.keep
             n = 0
-            with handle:
-                take = handle.take_message
-                while True:
-                    taken = take(msg_type, True)
-                    if taken is None:
-                        break
-                    data, info = taken
-                    if keep is not None and not keep(data):
-                        continue
-                    received = info.get('received_timestamp') or self._clock()
-                    write(channel_id, data, received, info.get('source_timestamp') or received,
-                          info.get('publication_sequence_number') or 0)
-                    n += 1
+            for data, info in take_waiting(capture.subscription, capture.msg_type):
+                if keep is not None and not keep(data):
+                    continue
+                received = info.get('received_timestamp') or self._clock()
+                write(channel_id, data, received, info.get('source_timestamp') or received,
+                      info.get('publication_sequence_number') or 0)
+                n += 1
             capture.taken += n
             total += n
         self.writer.poll()
